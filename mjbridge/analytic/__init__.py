@@ -1,8 +1,9 @@
 """The analytic reference engine: the paper's equations, compiled.
 
 numba's on-disk cache only notices changes to the file that defines a compiled function, not to
-the functions it calls in other files (hybrid.py, controller.py). The cache therefore lives in a
-directory named after a hash of all compiled sources, so that any change recompiles.
+the functions it calls in other files (hybrid.py, controller.py; the MuJoCo engine's native loop
+calls kernels.py). The cache therefore lives in a directory named after a hash of all compiled
+sources, so that any change recompiles.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from pathlib import Path
 
 import numba
 
-_SOURCES = ("hybrid.py", "fast.py", "../controller.py")
+_SOURCES = ("hybrid.py", "fast.py", "../controller.py", "../mujoco/kernels.py",
+            "../mujoco/native.py", "../mujoco/jumps.py")
 
 
 def source_digest() -> str:

@@ -105,6 +105,9 @@ class BodyModel:
         runtime: hooks into the engine loop.
         root: root body (x, y, z slides).
         hip: site at the upper end of the stance leg tendon.
+        reach: site at the upper end of the next (swing) leg, where the geometric step end's
+            guard ``|site - planned foot| = l0`` is taken; None: ``hip`` (legs meeting at one
+            hip). A model with hip width moves it to the swing-side hip.
         gait: ``analytic`` or ``shooting`` (see module docstring).
         parameters: ``(name, value, unit, source)`` rows for ``mjbridge bodies`` and the README.
     """
@@ -115,6 +118,7 @@ class BodyModel:
     runtime: type[BodyRuntime] = BodyRuntime
     root: str = "body"
     hip: str = "hip"
+    reach: str | None = None
     gait: str = "analytic"
     parameters: tuple[tuple[str, str, str, str], ...] = field(default_factory=tuple)
 

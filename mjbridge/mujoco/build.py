@@ -125,7 +125,9 @@ class CrowdMj:
         model: the compiled model.
         surface: the surface's runtime view.
         mass: (P,) total mass of each biped [m_h].
-        hip_site: (P,) site ids of the legs' upper ends.
+        hip_site: (P,) site ids of the stance legs' upper ends.
+        reach_site: (P,) site ids of the next legs' upper ends (the geometric step end's guard;
+            ``hip_site`` unless the body model declares a ``reach`` site).
         foot_site: (P,) site ids of the stance feet (on the surface body).
         leg_tendon: (P,) tendon ids of the legs.
         leg_eq: (P,) equality ids holding the legs at l0.
@@ -141,6 +143,7 @@ class CrowdMj:
     surface: _surface.Surface
     mass: np.ndarray
     hip_site: np.ndarray
+    reach_site: np.ndarray
     foot_site: np.ndarray
     leg_tendon: np.ndarray
     leg_eq: np.ndarray
@@ -176,6 +179,8 @@ def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
     p = crowd.groups
     o = mujoco.mjtObj
     hip = np.array([_id(model, o.mjOBJ_SITE, f"{prefix(j)}{body.hip}") for j in range(p)])
+    reach = np.array([_id(model, o.mjOBJ_SITE, f"{prefix(j)}{body.reach or body.hip}")
+                      for j in range(p)])
     foot = np.array([_id(model, o.mjOBJ_SITE, f"{prefix(j)}foot") for j in range(p)])
     leg = np.array([_id(model, o.mjOBJ_TENDON, f"{prefix(j)}leg") for j in range(p)])
     eq = np.array([_id(model, o.mjOBJ_EQUALITY, f"{prefix(j)}leg_length") for j in range(p)])
@@ -194,6 +199,7 @@ def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
     # "same frame" and its site_pos would be ignored.
     model.site_sameframe[foot] = 0
     model.site_sameframe[hip] = 0  # some bodies move their hip site at runtime
+    model.site_sameframe[reach] = 0
     # Hold each leg at l0 (data[0] is relative to the compiled reference length).
     model.eq_data[eq, 0] = LEG_LENGTH - model.tendon_length0[leg]
     # Centre-of-mass weights over each biped's subtree.
@@ -209,6 +215,7 @@ def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
         surface=_surface.Surface.from_model(model, scenario),
         mass=np.array([model.body_subtreemass[b] for b in root]),
         hip_site=hip,
+        reach_site=reach,
         foot_site=foot,
         leg_tendon=leg,
         leg_eq=eq,

@@ -156,7 +156,7 @@ class _Crowd:
         self.nstate = self.state0.size
         self.foot = np.zeros((self.p, 2))
         self.scan = kn.Scanner(self.m, self.d, cmj.com_weight, cmj.hip_site, cmj.foot_site,
-                               cmj.leg_eq, cmj.surface.qpos, cmj.surface.dof)
+                               cmj.leg_eq, cmj.surface.qpos, cmj.surface.dof, cmj.reach_site)
         table = self.scan.biped
         # Views into the scanner's table (always written in place).
         self.plan = table[:, kn.B_PLAN_X:kn.B_PLAN_PUSH + 1]
@@ -346,7 +346,7 @@ class _Crowd:
         rel = com[:, 1] - self.foot[:, 1]
         step = rel.copy()
         if self.end_guard == GK_GEOM:
-            hip = d.site_xpos[c.hip_site]
+            hip = d.site_xpos[c.reach_site]
             xs = d.qpos[c.surface.qpos] if c.surface.qpos >= 0 else 0.0
             dx = hip[:, 0] - self.plan[:, 0] - xs
             dy = hip[:, 1] - self.plan[:, 1]
@@ -380,7 +380,7 @@ class _Crowd:
             return float(com[2] - hy.FALL_HEIGHT_LEVEL)
         if kind == GK_FORWARD:
             return float(com[1] - self.foot[j, 1] - self._forward_target()[j])
-        hip = d.site_xpos[c.hip_site[j]]
+        hip = d.site_xpos[c.reach_site[j]]
         xs, _ = c.surface.state(d)
         dx = hip[0] - self.plan[j, 0] - xs
         dy = hip[1] - self.plan[j, 1]

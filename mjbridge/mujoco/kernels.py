@@ -134,7 +134,7 @@ def body_motion(qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, parent, roo
 
 @_jit
 def _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, eq_data,
-         parent, rootid, dofadr, dofnum, site_body, com_weight, hip, foot, leg_eq,
+         parent, rootid, dofadr, dofnum, site_body, com_weight, hip, foot, leg_eq, reach,
          kinds, foot_y, plan, fwd_target, t_hs, step_time, weight, held,
          fp, cacc, com, comv, hipv, legc, leg_c0, gv):
     """Guards, rates and the leg targets at MuJoCo's current state (see the module docstring).
@@ -145,7 +145,10 @@ def _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, 
         efc_force: MjData ``efc_force`` (from the step's last stage); eq_data: MjModel
             ``eq_data``, written (leg targets) when committing.
         parent ... site_body: MjModel arrays (see :func:`body_motion`).
-        com_weight, hip, foot: see :func:`body_motion`; leg_eq: (P,) equality ids of the legs.
+        com_weight, hip, foot: see :func:`body_motion`; leg_eq: (P,) equality ids of the legs;
+            reach: (P,) site ids at the upper end of each biped's next leg (the geometric step
+            end's guard ``|reach - planned foot| = l0``; the hip site for bipeds whose legs
+            meet at one hip).
         kinds: (P,) step guard kinds; foot_y: (P,) stance foot y [l0]; plan: (P, 3) planned
             foot and push-off; fwd_target: (P,) forward step-end targets [l0]; t_hs: (P,) last
             heel strikes; step_time: (P,) nominal step times (the duration step end) [time
@@ -164,6 +167,8 @@ def _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, 
                 dofnum, site_body, com_weight, hip, foot, cacc, com, comv, hipv, legc)
     p = hip.shape[0]
     t, xs, xsd = fp[FP_TIME], fp[FP_XS], fp[FP_XSD]
+    vr = np.empty(3)
+    ar = np.empty(3)
     now_step = S_STEP0 if mode == MODE_PREPARE else S_STEP1
     now_h = S_HEIGHT0 if mode == MODE_PREPARE else S_HEIGHT1
     now_s = S_SEC0 if mode == MODE_PREPARE else S_SEC1
@@ -173,11 +178,16 @@ def _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, 
         if kind == GK_MID:
             g, r = rel, comv[j, 1]
         elif kind == GK_GEOM:
-            dx = site_xpos[hip[j], 0] - plan[j, 0] - xs
-            dy = site_xpos[hip[j], 1] - plan[j, 1]
-            hz = site_xpos[hip[j], 2]
+            s = reach[j]
+            dx = site_xpos[s, 0] - plan[j, 0] - xs
+            dy = site_xpos[s, 1] - plan[j, 1]
+            hz = site_xpos[s, 2]
             g = dx * dx + dy * dy + hz * hz - 1.0
-            r = 2.0 * (dx * (hipv[j, 0] - xsd) + dy * hipv[j, 1] + hz * hipv[j, 2])
+            if s == hip[j]:
+                r = 2.0 * (dx * (hipv[j, 0] - xsd) + dy * hipv[j, 1] + hz * hipv[j, 2])
+            else:
+                _point(site_body[s], site_xpos[s], cvel, cacc, subtree_com, rootid, vr, ar)
+                r = 2.0 * (dx * (vr[0] - xsd) + dy * vr[1] + hz * vr[2])
         elif kind == GK_FORWARD:
             g, r = rel - fwd_target[j], comv[j, 1]
         else:
@@ -261,7 +271,7 @@ B_FOOT_Y, B_PLAN_X, B_PLAN_Y, B_PLAN_PUSH, B_FWD_TARGET, B_T_HS, B_STEP_TIME = r
 B_WEIGHT, B_HELD = 7, 8
 NB_COLS = 9
 # Rows of the int table ``topo``: parent, rootid, dofadr, dofnum (nbody each), site_body (nsite),
-# hip, foot, leg_eq, kinds (P each), laid out one after another.
+# hip, foot, leg_eq, reach, kinds (P each), laid out one after another.
 
 
 @_jit
@@ -306,11 +316,12 @@ def scan_addressed(mode, t, addr, dims, topo, efc_force):
     hip = topo[o:o + p]
     foot = topo[o + p:o + 2 * p]
     leg_eq = topo[o + 2 * p:o + 3 * p]
-    kinds = topo[o + 3 * p:o + 4 * p]
+    reach = topo[o + 3 * p:o + 4 * p]
+    kinds = topo[o + 4 * p:o + 5 * p]
     return _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, eq_data,
                  parent, rootid, dofadr, dofnum, site_body, com_weight, hip, foot, leg_eq,
-                 kinds, bp[:, B_FOOT_Y], bp[:, B_PLAN_X:B_PLAN_PUSH + 1], bp[:, B_FWD_TARGET],
-                 bp[:, B_T_HS], bp[:, B_STEP_TIME], bp[:, B_WEIGHT],
+                 reach, kinds, bp[:, B_FOOT_Y], bp[:, B_PLAN_X:B_PLAN_PUSH + 1],
+                 bp[:, B_FWD_TARGET], bp[:, B_T_HS], bp[:, B_STEP_TIME], bp[:, B_WEIGHT],
                  bp[:, B_HELD], fp, cacc, com, comv, hipv, legc, leg_c0, gv)
 
 
@@ -325,11 +336,12 @@ class Scanner:
         com_weight: (P, nbody) mass fractions of each biped's subtree.
         hip, foot, leg_eq: (P,) hip site, foot site and leg equality ids.
         surface_qpos, surface_dof: the surface joint's addresses (-1: none).
+        reach: (P,) site ids of the next legs' upper ends (default: ``hip``).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, com_weight: np.ndarray,
                  hip: np.ndarray, foot: np.ndarray, leg_eq: np.ndarray, surface_qpos: int,
-                 surface_dof: int):
+                 surface_dof: int, reach: np.ndarray | None = None):
         p = hip.shape[0]
         self.model, self.data = model, data
         self.com_weight = np.ascontiguousarray(com_weight, dtype=np.float64)
@@ -344,6 +356,7 @@ class Scanner:
         self.gv = np.zeros((6, p, 2))
         self.topo = np.concatenate([model.body_parentid, model.body_rootid, model.body_dofadr,
                                     model.body_dofnum, model.site_bodyid, hip, foot, leg_eq,
+                                    hip if reach is None else reach,
                                     np.zeros(p)]).astype(np.int64)
         self.kinds = self.topo[self.topo.size - p:]
         self.dims = np.array([model.nv, model.nbody, model.nsite, model.neq,
