@@ -187,8 +187,17 @@ class Controller:
         push_nominal: float,
         nominal_yd: float,
         nominal_y_rel: float,
+        nominal_x_rel: float = 0.0,
+        nominal_xd: float = 0.0,
+        lateral_step: float = 0.0,
     ) -> Plan:
         """Plan the next step.
+
+        The last three arguments describe a nominal gait that is not planar (a body model with
+        hip width sways laterally and steps to alternate sides); they are 0 for the paper's
+        biped. The errors are then taken from that nominal orbit, ``x_err - nominal_x_rel`` and
+        ``xd_err - nominal_xd``, and the nominal next foot is ``lateral_step`` to the side of
+        :func:`nominal_base`'s, so that the nominal gait has zero errors and is a fixed point.
 
         Args:
             sensed: the biped's sensed state.
@@ -196,15 +205,20 @@ class Controller:
             push_nominal: its nominal push-off per unit mass [sqrt(g l0)].
             nominal_yd: nominal forward velocity at the measurement instant [sqrt(g l0)].
             nominal_y_rel: nominal body position ahead of the stance foot at that instant [l0].
+            nominal_x_rel: nominal lateral body position relative to the stance foot (or walking
+                line) at that instant [l0].
+            nominal_xd: nominal lateral body velocity at that instant [sqrt(g l0)].
+            lateral_step: nominal lateral offset of the next foot from the stance foot [l0].
         """
-        errs = sense(
+        x_err, xd_err, yd_err = sense(
             sensed.body_x, sensed.body_xd, sensed.body_yd, sensed.foot_x, sensed.line_x,
             sensed.surface_x, sensed.surface_xd, nominal_yd, self.options.velocity_weight,
             self._x_ref,
         )
-        base = nominal_base(
+        base_x, base_y = nominal_base(
             sensed.foot_x, sensed.foot_y, sensed.body_x - sensed.surface_x, sensed.body_y,
             step_length, nominal_y_rel, self._foot_ref,
         )
-        fx, fy, push = plan(*errs, *base, push_nominal, *self.gains.as_tuple())
+        fx, fy, push = plan(x_err - nominal_x_rel, xd_err - nominal_xd, yd_err,
+                            base_x + lateral_step, base_y, push_nominal, *self.gains.as_tuple())
         return Plan(fx, fy, push)

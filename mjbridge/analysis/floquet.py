@@ -20,6 +20,13 @@ evaluation loads the section state through the body model, which rebuilds every 
 (for ``legs``: the stance link pinned at the foot, the swing leg on its prescribed motion and
 rates) from the centre-of-mass state, so the internal states' own dynamics (e.g. the swing
 servo's tracking error) are not among the map's coordinates and have no multipliers here.
+A body model with an internal state (``BodyRuntime.internal_names``, e.g. ``pelvis``: the trunk's
+rotation vector and angular velocity) adds it to the coordinates, so its multipliers are those of
+the full map. A swaying body (hip width, stepping to alternate sides) starts each map on a
+right-hip stance; its step map ends on the left and is mirrored (x -> -x: ``x_rel``, ``xdot``,
+``X``, ``Xdot`` and the internal state by ``BodyRuntime.internal_mirror``), so that both the step
+map and the stride map have the nominal gait as a fixed point; the controller plans at the
+section through the engine (``run_to_section(plan_first=True)``).
 
 The map's Jacobian at its fixed point is taken by central differences and its eigenvalues are
 the multipliers; |mu| < 1 for all means the gait is asymptotically stable.
@@ -102,10 +109,22 @@ class SectionMap:
         self.crossings = crossings
         self.engine = engine or scenario.run.engine
         self.model: CrowdModel = build_model(self.scenario)
+        self.sways = False
+        self.internal: tuple[str, ...] = ()
+        self.body_gait = None
         if self.engine == "mujoco" and self.scenario.run.body != "point-mass":
-            from mjbridge.mujoco.shooting import apply_nominal
+            from mjbridge.mujoco import bodies
+            from mjbridge.mujoco.shooting import apply_nominal, body_gait
 
             apply_nominal(self.scenario, self.model)  # the body model's own nominal gait
+            body = bodies.get(self.scenario.run.body)
+            self.sways = body.sways
+            self.internal = tuple(body.runtime.internal_names)
+            self._mirror = np.asarray(body.runtime.internal_mirror, dtype=float)
+            if self.sways:
+                g = self.model.gaits[0]
+                self.body_gait = body_gait(body.name, float(g.step_frequency), float(g.speed),
+                                           self.scenario.run.timestep)
         self.gait = self.model.gaits[0]
         self.kind = scenario.surface.kind
         opts = scenario.controller
@@ -120,6 +139,7 @@ class SectionMap:
             names += ["leg_length"]
         if self.has_clock:
             names += ["stance_time"]
+        names += list(self.internal)
         self.names = tuple(names)
         self._mujoco = None
 
@@ -128,6 +148,11 @@ class SectionMap:
         """Section coordinates of the nominal planar gait (bridge at rest)."""
         s = {"x_rel": 0.0, "xdot": 0.0, "ydot": float(self.model.gait[0, hy.G_VMID]), "X": 0.0,
              "Xdot": 0.0, "psi": 0.0, "leg_length": 1.0, "stance_time": 0.5 * self.gait.step_time}
+        s.update({n: 0.0 for n in self.internal})
+        if self.body_gait is not None:
+            bg = self.body_gait
+            s.update(x_rel=bg.midstance_x, xdot=bg.midstance_xd)
+            s.update(dict(zip(bg.internal_names, bg.internal, strict=True)))
         return np.array([s[n] for n in self.names])
 
     def to_state(self, s: np.ndarray) -> CrowdState:
@@ -144,6 +169,12 @@ class SectionMap:
         y[0], y[1] = (xs, xsd) if self.kind != "ground" else (0.0, 0.0)
         length = c.get("leg_length", 1.0)
         x_rel = c["x_rel"]
+        internal = (np.array([[c[n] for n in self.internal]]) if self.internal else None)
+        if self.sways:  # the body model puts its hip on the leg (z, zdot from the leg)
+            y[2:8] = (x_rel + xs, 0.0, 1.0, c["xdot"], c["ydot"], 0.0)
+            t_hs = np.array([t - (self.gait.step_time - self.body_gait.heel_strike_time)])
+            return CrowdState(t, y, np.zeros((1, 2)), np.zeros((1, 3)),
+                              np.zeros(1, dtype=np.int64), t_hs, body=internal)
         if abs(x_rel) >= length:
             raise MjbridgeError("section state off the leg: |x_rel| >= leg length")
         z = math.sqrt(length**2 - x_rel**2)
@@ -157,10 +188,11 @@ class SectionMap:
             hy.measure_and_plan(0, y[2], y[3], y[5], y[6], xs, xsd, foot, self.model.line_x,
                                 self.model.gait, self.model.ctrl, plan)
             armed[0] = 1
-        return CrowdState(t, y, foot, plan, armed, t_hs)
+        return CrowdState(t, y, foot, plan, armed, t_hs, body=internal)
 
-    def from_state(self, state: CrowdState) -> np.ndarray:
-        """Section coordinates of a state on the section."""
+    def from_state(self, state: CrowdState, mirrored: bool = False) -> np.ndarray:
+        """Section coordinates of a state on the section (``mirrored``: of its mirror image,
+        x -> -x, for a swaying body that ended on a left-hip stance)."""
         y = state.y
         xs, xsd = hy.surface_state(state.t, y, self.model.surf)
         rx = y[2] - state.foot[0, 0] - xs
@@ -171,6 +203,12 @@ class SectionMap:
         if self.kind == "treadmill":
             surf = self.model.surf
             vals["psi"] = (surf[hy.S_OMEGA] * state.t + surf[hy.S_PHASE]) % (2.0 * math.pi)
+        if self.internal:
+            internal = state.body[0] * (self._mirror if mirrored else 1.0)
+            vals.update(zip(self.internal, internal.tolist(), strict=True))
+        if mirrored:
+            for n in ("x_rel", "xdot", "X", "Xdot"):
+                vals[n] = -vals[n]
         return np.array([vals[n] for n in self.names])
 
     def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -191,7 +229,8 @@ class SectionMap:
                 from mjbridge.mujoco import engine as mj_engine
 
                 self._mujoco = mj_engine
-            return self._mujoco.run_to_section(self.scenario, self.model, state, crossings)
+            return self._mujoco.run_to_section(self.scenario, self.model, state, crossings,
+                                               plan_first=self.sways)
         rec = Recorder.minimal(1)
         if self.engine == "accurate":
             from mjbridge.analytic.accurate import advance_accurate
@@ -212,7 +251,8 @@ class SectionMap:
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
         """Apply the map to section coordinates ``s``."""
-        return self.from_state(self.run(self.to_state(s), self.crossings))
+        mirrored = self.sways and self.crossings % 2 == 1
+        return self.from_state(self.run(self.to_state(s), self.crossings), mirrored)
 
     def jacobian(self, s: np.ndarray, eps: float = 1e-6) -> np.ndarray:
         """Central-difference Jacobian of the map at ``s``."""

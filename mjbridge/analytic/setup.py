@@ -70,6 +70,9 @@ class CrowdState:
         t_hs: (P,) time of each biped's last heel strike.
         extra_work: (P, 2) positive / negative work per unit mass by heel-strike projection
             impulses on legs that were not stepping.
+        body: (P, k) internal state of a MuJoCo body model beyond its centre of mass (e.g. the
+            trunk's orientation and angular velocity, ``BodyRuntime.internal_names``), or None:
+            the body model builds its own (the analytic engine has none).
     """
 
     t: float
@@ -79,6 +82,7 @@ class CrowdState:
     armed: np.ndarray
     t_hs: np.ndarray
     extra_work: np.ndarray = field(default=None)
+    body: np.ndarray | None = None
 
     def __post_init__(self):
         if self.extra_work is None:
@@ -87,7 +91,8 @@ class CrowdState:
     def copy(self) -> CrowdState:
         """A deep copy."""
         return CrowdState(self.t, self.y.copy(), self.foot.copy(), self.plan.copy(),
-                          self.armed.copy(), self.t_hs.copy(), self.extra_work.copy())
+                          self.armed.copy(), self.t_hs.copy(), self.extra_work.copy(),
+                          None if self.body is None else self.body.copy())
 
 
 def surface_vector(scenario: Scenario) -> np.ndarray:

@@ -12,7 +12,7 @@ import mujoco
 
 from mjbridge.errors import MjbridgeError
 
-MODEL_FILES = ("scene.xml", "bridge.xml", "biped.xml", "biped_legs.xml")
+MODEL_FILES = ("scene.xml", "bridge.xml", "biped.xml", "biped_legs.xml", "biped_pelvis.xml")
 
 
 def models_dir() -> Path:

@@ -40,10 +40,20 @@ class BodyRuntime:
     One instance is made per engine crowd (``engine._Crowd``) after compiling. Every hook works on
     ``crowd.m`` / ``crowd.d`` in place.
 
+    Class attributes:
+        internal_names: names of the model's internal state coordinates per biped, beyond the
+            centre of mass (``CrowdState.body`` columns; the Floquet map's extra coordinates).
+        internal_mirror: (len(internal_names),) sign of each under the mirror x -> -x (a step
+            to the other side); polar vectors' x components and axial vectors' y, z flip.
+
     Args:
         crowd: the engine's crowd (model ``m``, data ``d``, compiled indices ``cmj``, feet
-            ``foot`` (P, 2), plans ``plan`` (P, 3), ``armed`` (P,), nominal ``gait`` table).
+            ``foot`` (P, 2), plans ``plan`` (P, 3), ``armed`` (P,), nominal ``gait`` table;
+            ``loaded_internal``: the ``CrowdState.body`` being loaded, or None).
     """
+
+    internal_names: tuple[str, ...] = ()
+    internal_mirror: tuple[float, ...] = ()
 
     def __init__(self, crowd):
         self.crowd = crowd
@@ -93,6 +103,19 @@ class BodyRuntime:
         """(P,) discrete state of each biped beyond the engine's (e.g. which leg is in stance)."""
         return np.zeros(self.crowd.p, dtype=np.int64)
 
+    def side(self) -> np.ndarray:
+        """(P,) +1 where the stance leg hangs from the right (+x) hip, -1 the left: the sign of
+        a swaying nominal gait's lateral terms (all +1 for legs meeting at one hip)."""
+        return np.ones(self.crowd.p)
+
+    def internal_state(self) -> np.ndarray | None:
+        """(P, len(internal_names)) internal state now (None if the model has none)."""
+        return None
+
+    def stats(self) -> dict:
+        """Figures the model reports in the result's stats (e.g. its servo's errors)."""
+        return {}
+
 
 @dataclass(frozen=True)
 class BodyModel:
@@ -110,6 +133,10 @@ class BodyModel:
             hip). A model with hip width moves it to the swing-side hip.
         gait: ``analytic`` or ``shooting`` (see module docstring).
         parameters: ``(name, value, unit, source)`` rows for ``mjbridge bodies`` and the README.
+        step_width: nominal lateral distance between successive feet [l0]. Non-zero: the
+            nominal gait sways, stepping to alternate sides (a model with hip width); it is
+            solved by shooting with its lateral and internal states (mirrored each step), the
+            controller senses errors from it, and its Floquet map is the stride map.
     """
 
     name: str
@@ -121,10 +148,19 @@ class BodyModel:
     reach: str | None = None
     gait: str = "analytic"
     parameters: tuple[tuple[str, str, str, str], ...] = field(default_factory=tuple)
+    step_width: float = 0.0
 
     def __post_init__(self):
         if self.gait not in GAIT_METHODS:
             raise MjbridgeError(f"body {self.name!r}: gait must be one of {GAIT_METHODS}")
+        if self.step_width and self.gait != "shooting":
+            raise MjbridgeError(f"body {self.name!r}: a swaying gait (step_width > 0) is found "
+                                "by shooting")
+
+    @property
+    def sways(self) -> bool:
+        """True if the nominal gait steps to alternate sides (``step_width`` > 0)."""
+        return self.step_width > 0.0
 
 
 _REGISTRY: dict[str, BodyModel] = {}
@@ -160,11 +196,8 @@ def get(name: str) -> BodyModel:
 def _load_builtin() -> None:
     if "legs" not in _REGISTRY:
         from mjbridge.mujoco import body_legs  # noqa: F401  (registers "legs")
-    if "trunk" not in _REGISTRY:
-        try:
-            from mjbridge.mujoco import body_trunk  # noqa: F401  (registers "trunk")
-        except ImportError:
-            pass
+    if "pelvis" not in _REGISTRY:
+        from mjbridge.mujoco import body_pelvis  # noqa: F401  (registers "pelvis")
 
 
 def is_default(hook, name: str) -> bool:

@@ -204,6 +204,11 @@ class _Crowd:
         self.extra_rows = _hook(rt, "extra_rows")
         self.body_leg_force = _hook(rt, "leg_force")
         self.body_heel_strike = _hook(rt, "heel_strike")
+        # A swaying nominal gait (hip width): (P, 3) mid-stance lateral position relative to the
+        # stance foot, lateral velocity and lateral step for a right-hip stance (mirrored by the
+        # runtime's side()); None for planar nominal gaits.
+        self.lateral = getattr(crowd, "lateral", None)
+        self.loaded_internal = None
 
     # ------------------------------------------------------------------ state in / out
     def load(self, state: CrowdState) -> None:
@@ -222,6 +227,7 @@ class _Crowd:
         self.foot[:] = state.foot
         self.plan[:] = state.plan
         self.armed[:] = state.armed
+        self.loaded_internal = state.body
         self.body_runtime.load()
         mujoco.mj_forward(m, d)
         # Hold each leg at its present length (l0 on the analytic layouts' own states).
@@ -286,7 +292,7 @@ class _Crowd:
         """The current state in the analytic layout."""
         return CrowdState(float(self.d.time), self.body_state(), self.foot.copy(),
                           self.plan.copy(), self.armed.copy(), self.t_hs.copy(),
-                          self.extra_work.copy())
+                          self.extra_work.copy(), self.body_runtime.internal_state())
 
     def leg_force(self) -> np.ndarray:
         """(P,) leg forces, compression positive [m_h g], now (needs a prior mj_forward)."""
@@ -576,8 +582,14 @@ class _Crowd:
         sensed = Sensed(float(pos[0]), float(pos[1]), float(vel[0]), float(vel[1]),
                         float(self.foot[j, 0]), float(self.foot[j, 1]),
                         float(self.crowd.line_x[j]), xs, xsd)
-        plan = self.controller.step(sensed, g[hy.G_STEP], g[hy.G_PUSH], g[hy.G_YD_MEAS],
-                                    g[hy.G_YREL_MEAS])
+        if self.lateral is None:
+            plan = self.controller.step(sensed, g[hy.G_STEP], g[hy.G_PUSH], g[hy.G_YD_MEAS],
+                                        g[hy.G_YREL_MEAS])
+        else:  # errors from the swaying nominal orbit, mirrored to the stance side
+            side = float(self.body_runtime.side()[j])
+            x_rel, xd, step = (side * self.lateral[j]).tolist()
+            plan = self.controller.step(sensed, g[hy.G_STEP], g[hy.G_PUSH], g[hy.G_YD_MEAS],
+                                        g[hy.G_YREL_MEAS], x_rel, xd, step)
         self.plan[j] = (plan.foot_x, plan.foot_y, plan.push_off)
 
     def _leg_direction_x(self, j: int) -> float:
@@ -913,6 +925,9 @@ def simulate(scenario: Scenario, progress: bool = False) -> Result:
         The same :class:`~mjbridge.result.Result` as the analytic engine, ``engine="mujoco"``.
     """
     model, state = setup(scenario)
+    if _bodies.get(scenario.run.body).sways:  # start on the body's own (swaying) nominal orbit
+        _shooting.apply_nominal(scenario, model)
+        state = _shooting.initial_state(scenario, model, state)
     cmj = compiled_crowd(scenario, model)
     crowd = _Crowd(scenario, model, cmj)
     crowd.load(state)
@@ -941,12 +956,12 @@ def simulate(scenario: Scenario, progress: bool = False) -> Result:
         bar.close()
     final = crowd.snapshot()
     stats = dict(crowd.counts, footsteps=int(rec.ctr[fast.CT_STEPS]),
-                 timestep=scenario.run.timestep)
+                 timestep=scenario.run.timestep, **crowd.body_runtime.stats())
     return build_result(scenario, model, final, rec, falls, "mujoco", wall, stats)
 
 
 def run_to_section(scenario: Scenario, model: CrowdModel, state: CrowdState,
-                   crossings: int) -> CrowdState:
+                   crossings: int, plan_first: bool = False) -> CrowdState:
     """Run from ``state`` until biped 0 has crossed its stance foot ``crossings`` more times.
 
     The section is biped 0's centre of mass passing over its stance foot (``y - yf`` from < 0 to
@@ -957,6 +972,8 @@ def run_to_section(scenario: Scenario, model: CrowdModel, state: CrowdState,
         model: its analytic model (masses, walking lines, nominal-gait table).
         state: the start, analytic layout (e.g. biped 0 exactly at mid-stance, armed).
         crossings: number of section crossings, >= 1.
+        plan_first: biped 0 is exactly at mid-stance and not armed: the engine's controller
+            plans its step first (as a body model with a swaying nominal gait needs).
 
     Returns:
         The state at the last crossing, before any planning there, analytic layout.
@@ -969,6 +986,8 @@ def run_to_section(scenario: Scenario, model: CrowdModel, state: CrowdState,
     cmj = compiled_crowd(scenario, model)
     crowd = _Crowd(scenario, model, cmj)
     crowd.load(state)
+    if plan_first:
+        crowd.midstance(0)
     runner = _Runner(crowd, None)
     t_stop = state.t + (crossings + 1) * hy.STALL_STEPS * float(model.gait[0, hy.G_TIME])
     status = runner.advance(t_stop, section_target=crossings)

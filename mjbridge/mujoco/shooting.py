@@ -2,20 +2,32 @@
 
 For a body model declared with ``gait="shooting"`` the point-mass gait of :mod:`mjbridge.gait`
 is only the initial guess. The nominal gait keeps the scenario's step length d = v/f and step
-time T = 1/f and is the planar periodic orbit of the **open-loop** step map on rigid ground (gains
-zero: every foot lands d ahead of the last, every push-off is the same I). Its two unknowns, the
-mid-stance forward speed V_mid and the push-off I, solve by Newton (finite-difference Jacobian)
+time T = 1/f and is the periodic orbit of the **open-loop** step map on rigid ground (gains
+zero: every foot lands d ahead of the last, every push-off is the same I), from mid-stance (the
+centre of mass over the stance foot, y = yf) to the next mid-stance.
 
-    ydot(next mid-stance) - V_mid = 0,     (time to the next mid-stance) - T = 0,
+* **Planar bodies** (legs meeting at one hip): two unknowns, the mid-stance forward speed V_mid
+  and the push-off I, solve ``ydot(next mid-stance) - V_mid = 0`` and
+  ``(time to the next mid-stance) - T = 0``, starting with the centre of mass over the foot.
+* **Swaying bodies** (``BodyModel.step_width`` > 0, hip width): each foot also lands
+  ``step_width`` to the side of the last, alternately, and the orbit repeats after one step up
+  to the mirror x -> -x. The unknowns add the mid-stance lateral position of the centre of mass
+  relative to the stance foot, its lateral velocity and the body model's internal state
+  (``BodyRuntime.internal_names``, e.g. the trunk's orientation and rates); the equations add
+  ``mirror(state at the next mid-stance) - state = 0`` for each. The orbit is sampled through one
+  step (:attr:`BodyGait.orbit`) to start crowds at random phases on it (:func:`initial_state`).
 
-starting at mid-stance with the centre of mass over the foot. The controller then uses V_mid
-(its ``ydot`` reference) and I (its nominal push-off) of the body model instead of the
-point-mass values (:func:`apply_nominal`), so the controlled gait's fixed point has zero errors.
+Newton uses a central finite-difference Jacobian. The controller then uses V_mid (its ``ydot``
+reference), I (its nominal push-off) and, for a swaying body, the lateral nominal (its errors
+are taken from the orbit's mid-stance lateral state, and its nominal foot is ``step_width`` to
+the side; :meth:`mjbridge.controller.Controller.step`) instead of the point-mass values
+(:func:`apply_nominal`), so the controlled gait's fixed point has zero errors.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -25,9 +37,17 @@ from mjbridge.analytic.setup import CrowdModel, CrowdState, setup
 from mjbridge.errors import MjbridgeError
 from mjbridge.params import BipedParams, CrowdParams, Gains, RunParams, Scenario, SurfaceParams
 
-SHOOTING_TOL = 1e-9  # residual [sqrt(g l0), time units]
+SHOOTING_TOL = 1e-9  # residual [sqrt(g l0), time units, l0]
 SHOOTING_EPS = 1e-6  # finite-difference step of the unknowns
-MAX_NEWTON = 10
+MAX_NEWTON = 12
+ACCEPT_TOL = 1e-6  # largest residual accepted as converged
+
+# Columns of the sampled orbit (BodyGait.orbit), right-hip stance throughout (the second half
+# of the step, on the next foot, mirrored): time from mid-stance [time units], position and
+# velocity of the centre of mass relative to the stance foot [l0, sqrt(g l0)], then the internal
+# state (mirrored likewise).
+O_T, O_X, O_Y, O_Z, O_XD, O_YD, O_ZD = range(7)
+O_INTERNAL = 7
 
 
 @dataclass(frozen=True)
@@ -42,6 +62,15 @@ class BodyGait:
         point_mass_midstance_speed, point_mass_push_off: the point-mass values (the guess).
         residual: max |residual| of the shooting equations.
         iterations: Newton iterations.
+        step_width: lateral distance between successive feet [l0] (0: planar gait).
+        midstance_x: mid-stance lateral position of the centre of mass relative to the stance
+            foot, right-hip stance [l0] (mirrored on the left).
+        midstance_xd: mid-stance lateral velocity, right-hip stance [sqrt(g l0)].
+        internal: mid-stance internal state of the body model, right-hip stance.
+        internal_names: its coordinates' names.
+        orbit: (n, 7 + k) the orbit sampled through one step (``O_*`` columns), swaying bodies
+            only (None for planar ones).
+        heel_strike_time: time from mid-stance to the heel strike [time units] (swaying).
     """
 
     body: str
@@ -54,10 +83,22 @@ class BodyGait:
     point_mass_push_off: float
     residual: float
     iterations: int
+    step_width: float = 0.0
+    midstance_x: float = 0.0
+    midstance_xd: float = 0.0
+    internal: tuple[float, ...] = ()
+    internal_names: tuple[str, ...] = ()
+    orbit: np.ndarray | None = field(default=None, compare=False, repr=False)
+    heel_strike_time: float = math.nan
 
     def to_dict(self) -> dict:
-        """JSON-ready dict."""
-        return dict(self.__dict__)
+        """JSON-ready dict (without the sampled orbit)."""
+        out = {k: v for k, v in self.__dict__.items() if k != "orbit"}
+        out["internal"] = list(self.internal)
+        out["internal_names"] = list(self.internal_names)
+        if math.isnan(self.heel_strike_time):
+            out.pop("heel_strike_time")
+        return out
 
 
 def _open_loop(body: str, f: float, v: float, h: float) -> tuple[Scenario, CrowdModel]:
@@ -71,22 +112,95 @@ def _open_loop(body: str, f: float, v: float, h: float) -> tuple[Scenario, Crowd
     return sc, model
 
 
-def step_map(body: str, f: float, v: float, h: float, vmid: float, push: float
-             ) -> tuple[float, float]:
-    """Open-loop step from mid-stance: ``(ydot at the next mid-stance, time taken)``."""
-    from mjbridge.mujoco.engine import run_to_section
+def _body(body: str):
+    from mjbridge.mujoco import bodies
 
-    sc, model = _open_loop(body, f, v, h)
+    return bodies.get(body)
+
+
+def _start(body: str, f: float, model: CrowdModel, z: np.ndarray) -> CrowdState:
+    """Mid-stance start of the open-loop step for unknowns ``z`` (right-hip stance)."""
+    spec = _body(body)
+    vmid, push = float(z[0]), float(z[1])
     model.gait[0, hy.G_VMID] = vmid
     model.gait[0, hy.G_YD_MEAS] = vmid
     model.gait[0, hy.G_PUSH] = push
     d = float(model.gait[0, hy.G_STEP])
     y = np.zeros(2 + hy.NB)
-    y[2:8] = (0.0, 0.0, 1.0, 0.0, vmid, 0.0)
-    state = CrowdState(0.0, y, np.zeros((1, 2)), np.array([[0.0, d, push]]),
-                       np.array([1]), np.array([-0.5 / f]))
-    out = run_to_section(sc, model, state, 1)
-    return float(out.y[6]), float(out.t)
+    if not spec.sways:
+        y[2:8] = (0.0, 0.0, 1.0, 0.0, vmid, 0.0)
+        return CrowdState(0.0, y, np.zeros((1, 2)), np.array([[0.0, d, push]]),
+                          np.array([1]), np.array([-0.5 / f]))
+    model.lateral = np.array([[0.0, 0.0, -spec.step_width]])  # (gains 0: the step only)
+    y[2:8] = (float(z[2]), 0.0, 1.0, float(z[3]), vmid, 0.0)
+    return CrowdState(0.0, y, np.zeros((1, 2)), np.zeros((1, 3)), np.array([0]),
+                      np.array([-0.5 / f]), body=np.asarray(z[4:], dtype=float)[None, :])
+
+
+def _mirror(body: str) -> np.ndarray:
+    return np.asarray(_body(body).runtime.internal_mirror, dtype=float)
+
+
+def step_map(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np.ndarray, float]:
+    """Open-loop step from mid-stance to the next.
+
+    Args:
+        body: body model name.
+        f, v, h: step frequency, speed, timestep.
+        z: unknowns ``(V_mid, I)``, for a swaying body followed by ``(x, xd, internal...)``.
+
+    Returns:
+        ``(z_next, time)``: the same coordinates at the next mid-stance (mirrored to a right-hip
+        stance for a swaying body; the push-off is copied) and the time taken.
+    """
+    from mjbridge.mujoco.engine import run_to_section
+
+    sc, model = _open_loop(body, f, v, h)
+    z = np.asarray(z, dtype=float)
+    state = _start(body, f, model, z)
+    sways = _body(body).sways
+    out = run_to_section(sc, model, state, 1, plan_first=sways)
+    nxt = z.copy()
+    nxt[0] = out.y[6]
+    if sways:
+        nxt[2] = -(out.y[2] - out.foot[0, 0])
+        nxt[3] = -out.y[5]
+        nxt[4:] = _mirror(body) * out.body[0]
+    return nxt, float(out.t)
+
+
+def _orbit(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np.ndarray, float]:
+    """Sample the converged open-loop step every timestep (right-hip stance throughout)."""
+    from mjbridge.mujoco.engine import _Crowd, _Runner, compiled_crowd
+
+    sc, model = _open_loop(body, f, v, h)
+    state = _start(body, f, model, z)
+    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
+    crowd.load(state)
+    crowd.midstance(0)
+    runner = _Runner(crowd, None)
+    mirror = _mirror(body)
+    rows, t_heel = [], math.nan
+    period = 1.0 / f
+    n = int(math.ceil(period / h))
+    for k in range(n + 1):
+        t = min(k * h, period)
+        if k:
+            runner.advance(t)
+            if runner.fall is not None:
+                raise MjbridgeError(f"body {body!r}: the nominal orbit fell ({runner.fall.reason})")
+        snap = crowd.snapshot()
+        b = snap.y[2:8].copy()
+        b[0] -= snap.foot[0, 0]
+        b[1] -= snap.foot[0, 1]
+        internal = snap.body[0].copy()
+        if crowd.body_runtime.side()[0] < 0:  # on the next foot: mirror to a right stance
+            if math.isnan(t_heel):
+                t_heel = float(snap.t_hs[0])
+            b[0], b[3] = -b[0], -b[3]
+            internal = mirror * internal
+        rows.append(np.concatenate([[snap.t], b, internal]))
+    return np.array(rows), t_heel
 
 
 @lru_cache(maxsize=64)
@@ -96,51 +210,116 @@ def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
     Raises:
         MjbridgeError: if Newton does not converge (no periodic open-loop gait nearby).
     """
+    spec = _body(body)
     _, model = _open_loop(body, f, v, h)
     g = model.gaits[0]
-    x = np.array([g.midstance_speed, g.push_off])
+    names = tuple(spec.runtime.internal_names) if spec.sways else ()
+    x = np.zeros(2 + (2 + len(names) if spec.sways else 0))
+    x[0], x[1] = g.midstance_speed, g.push_off
     period = 1.0 / f
 
     def residual(z):
-        yd, t = step_map(body, f, v, h, float(z[0]), float(z[1]))
-        return np.array([yd - z[0], t - period])
+        nxt, t = step_map(body, f, v, h, z)
+        r = nxt - z
+        r[1] = t - period  # (the push-off is an unknown, not a state)
+        return r
 
     r = residual(x)
     it = 0
     while np.abs(r).max() > SHOOTING_TOL and it < MAX_NEWTON:
-        jac = np.zeros((2, 2))
-        for i in range(2):
-            dz = np.zeros(2)
+        jac = np.zeros((x.size, x.size))
+        for i in range(x.size):
+            dz = np.zeros(x.size)
             dz[i] = SHOOTING_EPS
             jac[:, i] = (residual(x + dz) - residual(x - dz)) / (2.0 * SHOOTING_EPS)
         x = x - np.linalg.solve(jac, r)
         r = residual(x)
         it += 1
-    if not np.abs(r).max() <= 1e-6:
+    if not np.abs(r).max() <= ACCEPT_TOL:
         raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, v = {v:g} "
                             f"(shooting residual {np.abs(r).max():.2e})")
+    extra = {}
+    if spec.sways:
+        orbit, t_heel = _orbit(body, f, v, h, x)
+        extra = dict(step_width=spec.step_width, midstance_x=float(x[2]),
+                     midstance_xd=float(x[3]), internal=tuple(float(a) for a in x[4:]),
+                     internal_names=names, orbit=orbit, heel_strike_time=t_heel)
     return BodyGait(body, f, v, g.step_length, float(x[0]), float(x[1]), g.midstance_speed,
-                    g.push_off, float(np.abs(r).max()), it)
+                    g.push_off, float(np.abs(r).max()), it, **extra)
 
 
 def apply_nominal(scenario: Scenario, model: CrowdModel) -> None:
     """Write the body model's nominal gait into ``model``'s gait table (idempotent).
 
     Point-mass and ``gait="analytic"`` bodies keep the analytic table. Only the mid-stance
-    measurement (``controller.measure_at = "midstance"``) is supported for shooting bodies.
+    measurement (``controller.measure_at = "midstance"``) is supported for shooting bodies, and
+    for swaying bodies only the stance-foot lateral reference.
     """
-    from mjbridge.mujoco import bodies
-
-    body = bodies.get(scenario.run.body)
+    body = _body(scenario.run.body)
     if body.gait != "shooting" or getattr(model, "body_gait_applied", False):
         return
     if scenario.controller.measure_at != "midstance":
         raise MjbridgeError(f"body {body.name!r}: only controller.measure_at = 'midstance' is "
                             "supported (its nominal gait is found at mid-stance)")
+    if body.sways and (scenario.controller.x_error_reference != "stance_foot"
+                       or scenario.controller.foot_reference != "stance_foot"):
+        raise MjbridgeError(f"body {body.name!r}: its swaying nominal gait is defined relative "
+                            "to the stance foot; use x_error_reference = foot_reference = "
+                            "'stance_foot'")
+    lateral = np.zeros((model.groups, 3))
     for j, g in enumerate(model.gaits):
         bg = body_gait(body.name, float(g.step_frequency), float(g.speed),
                        scenario.run.timestep)
         model.gait[j, hy.G_VMID] = bg.midstance_speed
         model.gait[j, hy.G_YD_MEAS] = bg.midstance_speed
         model.gait[j, hy.G_PUSH] = bg.push_off
+        lateral[j] = bg.midstance_x, bg.midstance_xd, -bg.step_width
+    if body.sways:
+        model.lateral = lateral
     model.body_gait_applied = True
+
+
+def initial_state(scenario: Scenario, model: CrowdModel, state: CrowdState) -> CrowdState:
+    """Each biped of a swaying body on its nominal orbit at the phase of ``state``.
+
+    ``state`` is the analytic setup's start (random phases on the point-mass arc, feet on the
+    walking lines); its forward positions relative to the feet give the phases. Each biped is put
+    on its body's sampled orbit (:attr:`BodyGait.orbit`) at the same forward position relative to
+    its stance foot, in a right-hip stance (the orbit's second half mirrored), its stance foot
+    half a step width to the right of its walking line; bipeds past mid-stance hold their nominal
+    plan. ``apply_nominal`` must have run on ``model``.
+    """
+    body = _body(scenario.run.body)
+    out = state.copy()
+    k = len(body.runtime.internal_names)
+    out.body = np.zeros((model.groups, k))
+    xs = float(state.y[0])
+    for j, g in enumerate(model.gaits):
+        bg = body_gait(body.name, float(g.step_frequency), float(g.speed),
+                       scenario.run.timestep)
+        orbit = bg.orbit
+        b = 2 + hy.NB * j
+        y_rel = float(state.y[b + 1] - state.foot[j, 1])
+        before = orbit[:, O_T] < bg.heel_strike_time  # first half: on the mid-stance foot
+        part = orbit[before] if y_rel >= 0.0 else orbit[~before]
+        y_rel = min(max(y_rel, part[0, O_Y]), part[-1, O_Y])
+        row = np.array([np.interp(y_rel, part[:, O_Y], part[:, c])
+                        for c in range(orbit.shape[1])])
+        foot_x = float(model.line_x[j]) + 0.5 * bg.step_width
+        out.foot[j] = foot_x, state.foot[j, 1]
+        out.y[b:b + 6] = (foot_x + xs + row[O_X], state.foot[j, 1] + row[O_Y], row[O_Z],
+                          row[O_XD], row[O_YD], row[O_ZD])
+        out.body[j] = row[O_INTERNAL:]
+        # time since the last heel strike: the orbit's heel strike onto the mid-stance foot was
+        # one step before the one at heel_strike_time
+        period = 1.0 / float(g.step_frequency)
+        tau = float(row[O_T])
+        since = tau + period - bg.heel_strike_time if y_rel >= 0.0 else tau - bg.heel_strike_time
+        out.t_hs[j] = state.t - since
+        if y_rel > 0.0:
+            out.plan[j] = foot_x - bg.step_width, state.foot[j, 1] + g.step_length, bg.push_off
+            out.armed[j] = 1
+        else:
+            out.plan[j] = 0.0
+            out.armed[j] = 0
+    return out

@@ -1,0 +1,222 @@
+"""Body model ``pelvis``: a rigid pelvis and trunk with hip width (``models/biped_pelvis.xml``).
+
+Mechanism, per biped:
+
+* **body**: one rigid body (slides ``x``, ``y``, ``z`` and a ball joint ``trunk``) carrying the
+  whole pedestrian: head, arms and trunk (0.678 of the body mass, centre of mass 0.340 l0 above
+  the hips) and the legs' mass lumped at the hips (the legs are massless); its centre of mass is
+  ``COM_ABOVE_HIPS`` above the midpoint of the hips, which are ``HIP_WIDTH`` apart (Winter 2009,
+  de Leva 1996; see the MJCF).
+* **stance leg**: the builder's tendon from the stance foot to the site ``hip``, which sits on the
+  stance-side hip at ``(side W/2, 0, 0)`` in the body frame (``side`` = +1: right, -1: left) and
+  moves to the other hip at heel strike. The site ``reach`` sits on the swing-side hip: the
+  heel-strike guard is ``|reach - planned foot| = l0``, so every new leg starts at length l0.
+  The leg attaches off the centre of mass, so the body sways laterally over a foot placed under
+  a hip: on rigid ground the gait already has a step width (``STEP_WIDTH``) and a lateral sway of
+  the centre of mass, found with the rest of the nominal gait by shooting
+  (:mod:`mjbridge.mujoco.shooting`).
+* **trunk orientation**: a hip torque. The stance hip applies to the trunk a PD torque on its
+  orientation error from upright, ``tau = -K theta - D omega`` (rotation vector theta and angular
+  velocity omega, world frame; per principal axis ``K = I TRUNK_OMEGA^2``,
+  ``D = 2 TRUNK_ZETA I TRUNK_OMEGA``). The legs are massless, so the equal and opposite torque
+  on the stance leg must be balanced within the leg: a point foot takes no moment across the
+  leg, so the ground pushes the foot with ``f = (r x tau) / |r|^2`` (r: foot -> hip),
+  perpendicular to the leg, which the leg passes to the body at the hip (``r x f = -tau`` across
+  the leg). The runtime applies ``tau`` and ``f`` at the hip to the body and ``-f`` to the surface
+  at the foot (``xfrc_applied``, set before every MuJoCo step and held through it), so the
+  surface feels the hip torque's ground reaction and the total momentum is kept; the part of
+  ``tau`` along the leg (yaw about the leg axis) is the stance foot's friction moment.
+* **impulses**: push-off and heel strike act along the legs through the hips (a massless leg
+  with a torque of finite size transmits no impulsive moment); the engine's projection through
+  MuJoCo's mass matrix then changes the trunk's angular velocity as well as the centre of
+  mass's.
+
+The internal state (``CrowdState.body``, the Floquet map's extra coordinates) is the trunk's
+rotation vector and angular velocity, world frame. The largest and RMS trunk angle from upright
+over the run are reported in the result's stats (``trunk_angle_max``, ``trunk_angle_rms`` [rad]).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from mjbridge.mujoco.bodies import BodyModel, BodyRuntime, register
+
+HIP_WIDTH = 0.17  # between the hip joint centres [l0] (Winter 2009 Fig. 4.1: ~0.09 H)
+STEP_WIDTH = HIP_WIDTH  # nominal lateral distance between successive feet: feet under the hips
+COM_ABOVE_HIPS = 0.2305  # body centre of mass above the hips' midpoint [l0] (see the MJCF)
+TRUNK_OMEGA = 10.0  # trunk orientation servo natural frequency [1/time unit]
+TRUNK_ZETA = 1.0  # its damping ratio [1]
+
+
+def rotation_vector(quat: np.ndarray) -> np.ndarray:
+    """(3,) rotation vector (axis times angle [rad]) of a unit quaternion (4,) (w, x, y, z)."""
+    out = np.zeros(3)
+    mujoco.mju_quat2Vel(out, np.asarray(quat, dtype=float), 1.0)
+    return out
+
+
+def quaternion(rotvec: np.ndarray) -> np.ndarray:
+    """(4,) unit quaternion (w, x, y, z) of a rotation vector (3,) [rad]."""
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    mujoco.mju_quatIntegrate(q, np.asarray(rotvec, dtype=float), 1.0)
+    return q
+
+
+class PelvisRuntime(BodyRuntime):
+    """Hooks of the ``pelvis`` model (see the module docstring)."""
+
+    internal_names = ("trunk_rx", "trunk_ry", "trunk_rz", "trunk_wx", "trunk_wy", "trunk_wz")
+    internal_mirror = (1.0, -1.0, -1.0, 1.0, -1.0, -1.0)
+
+    def __init__(self, crowd):
+        super().__init__(crowd)
+        m, p = crowd.m, crowd.p
+        o = mujoco.mjtObj
+        jid = np.array([mujoco.mj_name2id(m, o.mjOBJ_JOINT, f"biped{j}/trunk") for j in range(p)])
+        self.trunk = m.jnt_bodyid[jid].astype(np.int64)
+        self.quat_adr = m.jnt_qposadr[jid].astype(np.int64)
+        self.omega_adr = m.jnt_dofadr[jid].astype(np.int64)
+        self.reach = crowd.cmj.reach_site
+        self.surface = int(mujoco.mj_name2id(m, o.mjOBJ_BODY, "surface"))
+        inertia = m.body_inertia[self.trunk]  # (P, 3) principal inertia [m_h l0^2]
+        self.kp = inertia * TRUNK_OMEGA**2
+        self.kd = inertia * 2.0 * TRUNK_ZETA * TRUNK_OMEGA
+        self.side_ = np.ones(p)
+        self.angle_max = 0.0  # largest trunk angle from upright [rad]
+        self._sq = 0.0
+        self._n = 0
+        for j in range(p):
+            self._place_hips(j)
+
+    def _place_hips(self, j: int) -> None:
+        m, c = self.crowd.m, self.crowd.cmj
+        s = float(self.side_[j])
+        m.site_pos[c.hip_site[j]] = (0.5 * HIP_WIDTH * s, 0.0, 0.0)
+        m.site_pos[self.reach[j]] = (-0.5 * HIP_WIDTH * s, 0.0, 0.0)
+
+    def _quat(self, j: int) -> np.ndarray:
+        a = self.quat_adr[j]
+        return self.crowd.d.qpos[a:a + 4]
+
+    def _omega(self, j: int) -> np.ndarray:
+        a = self.omega_adr[j]
+        return self.crowd.d.qvel[a:a + 3]
+
+    # ------------------------------------------------------------------ hooks
+    def load(self) -> None:
+        """Trunk from ``crowd.loaded_internal`` (upright and still if None), the hip on the
+        leg sphere around the stance foot, the state's centre-of-mass x, y and lateral and
+        forward velocities; z and its rate follow from the leg length and zero leg rate."""
+        cr = self.crowd
+        m, d, c = cr.m, cr.d, cr.cmj
+        internal = getattr(cr, "loaded_internal", None)
+        xs, xsd = c.surface.state(d)
+        # the state's centre of mass, as the engine put it (root at y - com_at_zero)
+        com_t = np.array([d.qpos[c.root_qpos[j]] + c.com_at_zero[j] for j in range(cr.p)])
+        vel_t = np.array([d.qvel[c.root_dof[j]] for j in range(cr.p)])
+        for j in range(cr.p):
+            self.side_[j] = 1.0
+            self._place_hips(j)
+            rot = np.zeros(3) if internal is None else np.asarray(internal[j, :3], dtype=float)
+            omega = np.zeros(3) if internal is None else np.asarray(internal[j, 3:], dtype=float)
+            self._quat(j)[:] = quaternion(rot)
+            mat = np.zeros(9)
+            mujoco.mju_quat2Mat(mat, self._quat(j))
+            mat = mat.reshape(3, 3)
+            self._omega(j)[:] = mat.T @ omega  # ball joint rates: body frame
+        mujoco.mj_kinematics(m, d)
+        for j in range(cr.p):
+            b = self.trunk[j]
+            d.qpos[c.root_qpos[j, :2]] += com_t[j, :2] - d.xipos[b, :2]
+        mujoco.mj_kinematics(m, d)
+        for j in range(cr.p):
+            hip = d.site_xpos[c.hip_site[j]]
+            rx, ry = hip[0] - cr.foot[j, 0] - xs, hip[1] - cr.foot[j, 1]
+            d.qpos[c.root_qpos[j, 2]] += math.sqrt(1.0 - rx * rx - ry * ry) - hip[2]
+        mujoco.mj_kinematics(m, d)
+        for j in range(cr.p):
+            b = self.trunk[j]
+            omega = d.xmat[b].reshape(3, 3) @ self._omega(j)
+            origin = d.xpos[b]
+            v_o = vel_t[j] - np.cross(omega, d.xipos[b] - origin)
+            hip = d.site_xpos[c.hip_site[j]]
+            rho = hip - np.array([cr.foot[j, 0] + xs, cr.foot[j, 1], 0.0])
+            v_rel = v_o + np.cross(omega, hip - origin) - np.array([xsd, 0.0, 0.0])
+            v_o[2] -= float(rho @ v_rel) / rho[2]  # zero leg-length rate
+            d.qvel[c.root_dof[j]] = v_o
+        mujoco.mj_forward(m, d)
+        self.before_step()
+
+    def before_step(self) -> None:
+        cr = self.crowd
+        d, c = cr.d, cr.cmj
+        rotvec = np.zeros(3)
+        d.xfrc_applied[self.surface] = 0.0
+        for j in range(cr.p):
+            b = self.trunk[j]
+            mujoco.mju_quat2Vel(rotvec, self._quat(j), 1.0)
+            rot = d.xmat[b].reshape(3, 3)
+            angle = float(np.linalg.norm(rotvec))
+            self.angle_max = max(self.angle_max, angle)
+            self._sq += angle * angle
+            self._n += 1
+            # PD per principal axis (body frame), then to the world frame
+            tau = rot @ (-self.kp[j] * (rot.T @ rotvec) - self.kd[j] * self._omega(j))
+            hip = d.site_xpos[c.hip_site[j]]
+            r = hip - d.site_xpos[c.foot_site[j]]
+            f = np.cross(r, tau) / float(r @ r)
+            d.xfrc_applied[b, :3] = f
+            d.xfrc_applied[b, 3:] = tau + np.cross(hip - d.xipos[b], f)
+            d.xfrc_applied[self.surface, :3] -= f
+
+    def heel_strike(self, group: list[int]) -> None:
+        for j in group:
+            self.side_[j] = -self.side_[j]
+            self._place_hips(j)
+        mujoco.mj_kinematics(self.crowd.m, self.crowd.d)
+        self.before_step()
+
+    def side(self) -> np.ndarray:
+        return self.side_.copy()
+
+    def stance_state(self) -> np.ndarray:
+        return self.side_.astype(np.int64)
+
+    def internal_state(self) -> np.ndarray:
+        d = self.crowd.d
+        out = np.zeros((self.crowd.p, 6))
+        for j in range(self.crowd.p):
+            out[j, :3] = rotation_vector(self._quat(j))
+            out[j, 3:] = d.xmat[self.trunk[j]].reshape(3, 3) @ self._omega(j)
+        return out
+
+    def stats(self) -> dict:
+        return {"trunk_angle_max": self.angle_max,
+                "trunk_angle_rms": math.sqrt(self._sq / self._n) if self._n else 0.0}
+
+
+PELVIS_MODEL = register(BodyModel(
+    name="pelvis",
+    description="rigid pelvis + trunk (Winter 2009 HAT) with hip width, trunk held by hip torque",
+    mjcf="biped_pelvis.xml",
+    runtime=PelvisRuntime,
+    reach="reach",
+    gait="shooting",
+    step_width=STEP_WIDTH,
+    parameters=(
+        ("body mass (HAT 0.678 + legs 0.322 lumped at the hips)", "1", "m_h",
+         "Winter 2009 Table 4.1"),
+        ("hip width (between hip joint centres)", f"{HIP_WIDTH}", "l0", "Winter 2009 Fig. 4.1"),
+        ("nominal step width", f"{STEP_WIDTH}", "l0", "choice: feet under the hips"),
+        ("centre of mass above the hips", f"{COM_ABOVE_HIPS}", "l0",
+         "Winter 2009 (HAT COM 0.626 x 0.543 l0 above the hips)"),
+        ("principal inertia (x, y, z)", "0.0663, 0.0686, 0.0081", "m_h l0^2",
+         "Winter 2009 HAT radius of gyration 0.496; de Leva 1996 trunk long axis 0.169"),
+        ("trunk servo natural frequency", f"{TRUNK_OMEGA}", "1/sqrt(l0/g)", "choice"),
+        ("trunk servo damping ratio", f"{TRUNK_ZETA}", "1", "choice"),
+    ),
+))
