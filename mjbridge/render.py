@@ -15,6 +15,9 @@ What a frame shows:
   the same figure is drawn (the ball at the saved centre of mass, which for ``legs`` lies below
   the hip, and the two leg lines); the model's own links are hidden, since their joint states
   (e.g. the swing leg's servo-tracked pose) are not in a :class:`~mjbridge.result.Result`;
+  a rigid body with hip width (``pelvis``) is drawn whole, upright, its centre of mass at the
+  saved one (the trunk's tilt, a few hundredths of a radian, is not saved), the stance leg from
+  the stance-side hip (the side from the stance foot's place) and the swing leg from the other;
 * a camera that follows the crowd forward (``track``, the default) or one of the scene's cameras;
 * a text overlay with the time, N and the surface displacement.
 
@@ -387,6 +390,9 @@ class Scene:
         self.width, self.height = int(width), int(height)
         self.exaggerate = float(exaggerate)
         self.colours = group_colours(result.groups)
+        from mjbridge.mujoco import bodies
+
+        self._sways = bodies.get(result.scenario.run.body).sways
         self.model = self._compile()
         self.data = mujoco.MjData(self.model)
         self._index()
@@ -435,10 +441,12 @@ class Scene:
             spec.geom(f"{pre}mass").rgba = colour
             spec.site(f"{pre}foot").rgba = _shade(colour, 0.6)
             # A body model's internal links (e.g. the legs model's leg links) are not in a
-            # saved result: they are hidden, not drawn at a made-up pose.
-            for geom in spec.geoms:
-                if geom.name.startswith(pre) and geom.name != f"{pre}mass":
-                    geom.rgba = [0.0, 0.0, 0.0, 0.0]
+            # saved result: they are hidden, not drawn at a made-up pose. A rigid swaying body
+            # (pelvis and trunk) is drawn whole, upright.
+            if not self._sways:
+                for geom in spec.geoms:
+                    if geom.name.startswith(pre) and geom.name != f"{pre}mass":
+                        geom.rgba = [0.0, 0.0, 0.0, 0.0]
         model = spec.compile()
         # Clipping planes in l0, whatever the length of the deck (MuJoCo's are x extent).
         model.vis.map.znear = Z_NEAR / model.stat.extent
@@ -494,6 +502,15 @@ class Scene:
         # Body positions at qpos0: qpos of a slide is an offset from there.
         mujoco.mj_kinematics(m, self.data)
         self._root_ref = self.data.xpos[root].copy()
+        if self._sways:  # the saved point is the centre of mass, above the root's origin
+            self._root_ref = self.data.xipos[root].copy()
+            self._hip_site = np.array([ident(o.mjOBJ_SITE, f"{b.prefix(j)}hip")
+                                       for j in range(p)])
+            self._reach_site = np.array([ident(o.mjOBJ_SITE, f"{b.prefix(j)}reach")
+                                         for j in range(p)])
+            self._half_hip = abs(float(m.site_pos[self._hip_site[0], 0]))
+            m.site_sameframe[self._hip_site] = 0
+            m.site_sameframe[self._reach_site] = 0
         self._site_z = m.site_pos[self._foot_site, 2].copy()
         # A foot site compiled at the surface body's origin (a walking line at x = 0) is flagged
         # as sharing the body's frame, and kinematics would then ignore its moved position.
@@ -514,6 +531,11 @@ class Scene:
             d.qpos[self._surface_qpos] = self.drawn_shift(pose)
         m.site_pos[self._foot_site, :2] = pose.stance
         m.site_pos[self._foot_site, 2] = self._site_z
+        if self._sways:  # stance hip on the side of the stance foot
+            side = np.sign(pose.stance[:, 0] + pose.bridge_x - pose.body[:, 0])
+            side[side == 0] = 1.0
+            m.site_pos[self._hip_site, 0] = side * self._half_hip
+            m.site_pos[self._reach_site, 0] = -side * self._half_hip
         mujoco.mj_fwdPosition(m, d)
 
     def _camera(self, pose: Pose):
@@ -554,8 +576,9 @@ class Scene:
                     self.colours[j], 1.6, 0.85)):
                 break
             foot = np.array([pose.next_foot[j, 0] + shift, pose.next_foot[j, 1], 0.0])
+            top = self.data.site_xpos[self._reach_site[j]] if self._sways else body[j]
             mujoco.mjv_connector(scn.geoms[scn.ngeom - 1], gt.mjGEOM_CAPSULE, SWING_RADIUS,
-                                 body[j], foot)
+                                 top, foot)
             self._add_geom(gt.mjGEOM_CYLINDER, TARGET_SIZE, foot + [0, 0, TARGET_SIZE[1]],
                            _shade(self.colours[j], 1.6, 0.7))
         centre = float(pose.body[:, 1].mean())

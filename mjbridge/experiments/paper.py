@@ -546,7 +546,7 @@ def bodies(ctx: Context) -> dict:
     """
     from mjbridge.mujoco.shooting import body_gait
 
-    models = ("point-mass", "legs")
+    models = ("point-mass", "legs", "pelvis")
     duration = 600.0 if ctx.quick else 800.0
     ns = list(range(100, 401, 100)) if ctx.quick else list(range(100, 401, 50))
     base = _base(ctx, **{"run.engine": "mujoco"})
@@ -560,6 +560,11 @@ def bodies(ctx: Context) -> dict:
                                   "run.duration": duration, "run.body": b}))
            for b in models for n in ns]
     res = _sweep(ctx, "bodies", simulate_point, pts)
+    walk = _sweep(ctx, "bodies-ground", simulate_point,
+                  [{**_pt(base.with_updates({"surface.kind": "ground", "crowd.pedestrians": 1.0,
+                                             "crowd.groups": 1, "run.duration": 200.0,
+                                             "run.body": b})), "extras": ["sway"]}
+                   for b in models])
     table = {}
     for k, b in enumerate(models):
         rows = res[k * len(ns):(k + 1) * len(ns)]
@@ -569,6 +574,10 @@ def bodies(ctx: Context) -> dict:
                     "push_off": gaits[b]["push_off"],
                     "ground_max_abs": fl[k].get("max_abs"),
                     "ground_multipliers_abs": fl[k].get("abs"),
+                    "ground_step_width": walk[k].get("step_width"),
+                    "ground_sway": walk[k].get("sway"),
+                    "ground_fallen": walk[k].get("fallen"),
+                    **walk[k].get("body_stats", {}),
                     "onset_N": onset, "periodic_from_N": periodic_from,
                     "rms": [r["bridge_rms"] for r in rows], "regime": regimes,
                     "fallen": [r["fallen"] for r in rows],
@@ -606,6 +615,6 @@ EXPERIMENTS = {e.name: e for e in [
                damping),
     Experiment("stepfreq", "which step frequency and options reproduce which claims", stepfreq),
     Experiment("engines", "key scenarios in the analytic and the MuJoCo engine", engines),
-    Experiment("bodies", "MuJoCo body models (point mass, legs with mass): gait, multipliers, "
-               "bridge onset and RMS against N", bodies),
+    Experiment("bodies", "MuJoCo body models (point mass, legs with mass, pelvis with hip width): "
+               "gait, multipliers, bridge onset and RMS against N", bodies),
 ]}

@@ -54,7 +54,10 @@ def simulate_point(point: dict) -> dict:
     """Simulate ``point["scenario"]`` and measure it.
 
     Point keys: ``scenario`` (dict), optional ``series`` (names), ``series_step`` [time units],
-    ``series_until`` [time units], ``extras`` (``metabolic``, ``treadmill``, ``steps``).
+    ``series_until`` [time units], ``extras`` (``metabolic``, ``treadmill``, ``steps``,
+    ``sway``: half the peak-to-peak lateral excursion of biped 0's centre of mass over the second
+    half of the run [l0]). A body model's own figures (``result.stats``, e.g. ``trunk_angle_max``)
+    are copied under ``body_stats``.
     """
     from mjbridge.analysis import measures
     from mjbridge.engines import simulate
@@ -75,6 +78,9 @@ def simulate_point(point: dict) -> dict:
         "footsteps": s["footsteps"],
         "wall_seconds": result.wall_seconds,
     }
+    body_stats = {k: _finite(v) for k, v in result.stats.items() if k.startswith("trunk_")}
+    if body_stats:
+        out["body_stats"] = body_stats
     if point.get("series"):
         out["series"] = _series(result, point["series"], point.get("series_step", 0.5),
                                 point.get("series_until"))
@@ -99,6 +105,10 @@ def simulate_point(point: dict) -> dict:
             out["phase_difference"] = _finite(tr.phase_difference(result))
             out["work"] = tr.surface_work(result)
             out["coefficients"] = tr.equivalent_coefficients(result)
+    if "sway" in extras:
+        half = result.t >= 0.5 * result.t[-1]
+        x = result.body[half, 0, 0]
+        out["sway"] = _finite(0.5 * (x.max() - x.min())) if x.size else None
     if "steps" in extras:
         out["step_times"] = result.footstep("time").tolist()
     return out
