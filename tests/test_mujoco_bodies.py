@@ -132,3 +132,102 @@ def test_legs_floquet_starts_at_its_shooting_gait():
     assert res.residual < 1e-10
     assert res.fixed_point[2] == pytest.approx(g.midstance_speed, abs=1e-9)
     assert 0.6 < res.max_abs < 0.8  # 0.696 (point mass 0.681)
+
+
+# ---------------------------------------------------------------------- pelvis (hip width)
+def _pelvis_gait():
+    sc = Scenario()
+    return body_gait("pelvis", sc.biped.step_frequency, sc.biped.speed, 0.01)
+
+
+def test_pelvis_nominal_gait_is_a_mirrored_periodic_orbit():
+    """Shooting: one open-loop step maps the mid-stance state onto its mirror image, and with the
+    feet under the hips the centre of mass passes inside the stance foot, between it and the
+    midline (a symmetric sway between feet one step width apart)."""
+    from mjbridge.mujoco.body_pelvis import HIP_WIDTH
+    from mjbridge.mujoco.shooting import step_map
+
+    g = _pelvis_gait()
+    assert g.residual < 1e-9
+    assert g.step_width == pytest.approx(HIP_WIDTH)
+    assert -0.5 * HIP_WIDTH < g.midstance_x < 0.0
+    z = np.array([g.midstance_speed, g.push_off, g.midstance_x, g.midstance_xd, *g.internal])
+    nxt, t = step_map("pelvis", g.step_frequency, g.speed, 0.01, z)
+    np.testing.assert_allclose(nxt, z, atol=1e-8)
+    assert t == pytest.approx(1.0 / g.step_frequency, abs=1e-8)
+
+
+def test_pelvis_walks_with_a_step_width_and_a_lateral_sway():
+    """On rigid ground with the paper's gains the biped stays on its nominal orbit: feet one step
+    width apart, centre of mass swaying as on the orbit, trunk near upright."""
+    g = _pelvis_gait()
+    res = simulate(_scenario("pelvis", kind="ground", n=1.0, p=1, duration=60.0))
+    assert not res.falls
+    feet = res.footsteps[:, 2]
+    np.testing.assert_allclose(np.abs(np.diff(feet)), g.step_width, atol=1e-4)
+    x = res.body[res.t > 20.0, 0, 0]
+    orbit_x = g.orbit[:, 1] + 0.5 * g.step_width  # relative to the line between the feet
+    np.testing.assert_allclose(0.5 * (x.max() - x.min()), np.abs(orbit_x).max(), rtol=0.05)
+    assert 0.0 < res.stats["trunk_angle_max"] < 0.1
+
+
+def test_pelvis_hip_torque_reaction_keeps_total_momentum():
+    """The trunk servo's torque is reacted by the ground at the stance foot: over quiet steps the
+    total lateral momentum of bridge and crowd changes only by the bridge's spring and damper."""
+    sc = _scenario("pelvis", n=200.0, p=2)
+    model, state = setup(sc)
+    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
+    crowd.load(state)
+    m, d = crowd.m, crowd.d
+    rng = np.random.default_rng(5)
+    d.qvel[:] += 0.02 * rng.standard_normal(m.nv)  # trunk rates: a sizeable servo torque
+    surf = crowd.cmj.surface
+    k = float(m.jnt_stiffness[m.dof_jntid[surf.dof]])
+    c = float(m.dof_damping[surf.dof])
+
+    def momentum_and_force():
+        mujoco.mj_forward(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        x, xd = surf.state(d)
+        return float(m.body_subtreemass[0] * d.subtree_linvel[0, 0]), -k * x - c * xd
+
+    h = 1e-3
+    m.opt.timestep = h
+    impulse = 0.0
+    servo = 0.0
+    with crowd.body_runtime.active():  # (what the engine's run loop does)
+        p0, f0 = momentum_and_force()
+        for _ in range(100):
+            mujoco.mj_step(m, d)
+            servo = max(servo, float(np.abs(d.xfrc_applied[crowd.body_runtime.surface, 0])))
+            p1, f1 = momentum_and_force()
+            impulse += 0.5 * (f0 + f1) * h
+            f0 = f1
+    assert servo > 1e-3  # the reaction is there and large against the tolerance
+    assert p1 - p0 == pytest.approx(impulse, abs=1e-7)
+
+
+def test_pelvis_stride_multipliers_are_the_step_maps_squared():
+    """The mirrored step map applied twice is the stride map, so the stride map's multipliers are
+    the squares of the step map's; paper gains: stable.
+
+    Tolerances: a map restarted at the section (the body model rebuilds z, zdot and the soft leg
+    constraint's state from the section coordinates) differs from the continuing run by ~4e-7 at
+    h = 0.01 (first order in h; 5e-8 for the point mass), and that difference varies with the
+    state by ~4e-4 per unit, which moves the finite-difference Jacobian's entries and the smaller
+    multipliers by up to ~4e-4; the leading one, which sets the decay, agrees to ~1e-5.
+    """
+    from mjbridge.analysis.floquet import floquet
+
+    sc = Scenario(surface=SurfaceParams(kind="ground"),
+                  run=RunParams(timestep=0.01, engine="mujoco", body="pelvis"))
+    step, stride = floquet(sc, map="step"), floquet(sc, map="stride")
+    g = _pelvis_gait()
+    assert step.residual < 1e-10
+    assert step.fixed_point[0] == pytest.approx(g.midstance_x, abs=1e-9)
+    assert len(step.multipliers) == 3 + 6  # x_rel, xdot, ydot and the trunk's six
+    top = np.sort(np.abs(step.multipliers))[::-1][:3]
+    top2 = np.sort(np.abs(stride.multipliers))[::-1][:3]
+    assert top2[0] == pytest.approx(top[0] ** 2, rel=1e-4)
+    np.testing.assert_allclose(top2, top**2, atol=1e-3)
+    assert step.max_abs < 1.0

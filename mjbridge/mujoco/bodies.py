@@ -24,6 +24,7 @@ Adding a model is a new MJCF file plus a declaration passed to :func:`register` 
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 
 import mujoco
@@ -78,6 +79,11 @@ class BodyRuntime:
 
     def before_step(self) -> None:
         """Before every MuJoCo step (controls, applied forces)."""
+
+    def active(self):
+        """Context manager around the engine's run loop (``_Runner.advance``), for what the
+        model needs while MuJoCo integrates it (e.g. a force callback); no-op by default."""
+        return contextlib.nullcontext()
 
     def heel_strike(self, group: list[int]) -> None:
         """After the stepping ``group``'s feet moved to their planned positions, before the

@@ -23,9 +23,9 @@ Mechanism, per biped:
   leg, so the ground pushes the foot with ``f = (r x tau) / |r|^2`` (r: foot -> hip),
   perpendicular to the leg, which the leg passes to the body at the hip (``r x f = -tau`` across
   the leg). The runtime applies ``tau`` and ``f`` at the hip to the body and ``-f`` to the surface
-  at the foot (``xfrc_applied``, set before every MuJoCo step and held through it), so the
-  surface feels the hip torque's ground reaction and the total momentum is kept; the part of
-  ``tau`` along the leg (yaw about the leg axis) is the stance foot's friction moment.
+  at the foot (``xfrc_applied``), so the surface feels the hip torque's ground reaction and the
+  total momentum is kept; the part of ``tau`` along the leg (yaw about the leg axis) is the
+  stance foot's friction moment.
 * **impulses**: push-off and heel strike act along the legs through the hips (a massless leg
   with a torque of finite size transmits no impulsive moment); the engine's projection through
   MuJoCo's mass matrix then changes the trunk's angular velocity as well as the centre of
@@ -38,7 +38,9 @@ over the run are reported in the result's stats (``trunk_angle_max``, ``trunk_an
 
 from __future__ import annotations
 
+import contextlib
 import math
+import weakref
 
 import mujoco
 import numpy as np
@@ -64,6 +66,41 @@ def quaternion(rotvec: np.ndarray) -> np.ndarray:
     q = np.array([1.0, 0.0, 0.0, 0.0])
     mujoco.mju_quatIntegrate(q, np.asarray(rotvec, dtype=float), 1.0)
     return q
+
+
+# MjData id -> weak reference to the PelvisRuntime whose servo forces it gets.
+_SERVOS: dict[int, weakref.ref] = {}
+
+
+def _passive_callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """MuJoCo's ``mjcb_passive``: the trunk servo's forces of a pelvis crowd's data."""
+    ref = _SERVOS.get(id(d))
+    rt = ref() if ref is not None else None
+    if rt is not None and rt.crowd.d is d:
+        rt.servo_forces()
+
+
+@contextlib.contextmanager
+def _servo_active(runtime: PelvisRuntime):
+    """Install the passive-force callback for ``runtime``'s data while the engine runs it.
+
+    Only around the engine's run loop: while a callback is installed MuJoCo calls it for every
+    model's dynamics, including those it makes internally (e.g. when compiling), which have no
+    Python wrapper.
+    """
+    current = mujoco.get_mjcb_passive()
+    if current is not None and current is not _passive_callback:
+        raise RuntimeError("another MuJoCo passive-force callback is installed; the pelvis body "
+                           "model needs mjcb_passive for its trunk servo")
+    key = id(runtime.crowd.d)
+    _SERVOS[key] = weakref.ref(runtime)
+    mujoco.set_mjcb_passive(_passive_callback)
+    try:
+        yield
+    finally:
+        _SERVOS.pop(key, None)
+        if not _SERVOS:
+            mujoco.set_mjcb_passive(None)
 
 
 class PelvisRuntime(BodyRuntime):
@@ -151,7 +188,23 @@ class PelvisRuntime(BodyRuntime):
         mujoco.mj_forward(m, d)
         self.before_step()
 
+    def active(self):
+        return _servo_active(self)
+
     def before_step(self) -> None:
+        """Trunk angle statistics (the servo's forces are set at every evaluation of the
+        dynamics by :meth:`servo_forces`)."""
+        rotvec = np.zeros(3)
+        for j in range(self.crowd.p):
+            mujoco.mju_quat2Vel(rotvec, self._quat(j), 1.0)
+            angle = float(np.linalg.norm(rotvec))
+            self.angle_max = max(self.angle_max, angle)
+            self._sq += angle * angle
+            self._n += 1
+
+    def servo_forces(self) -> None:
+        """The trunk servo's torque and its ground reaction into ``xfrc_applied`` at the current
+        positions and velocities (MuJoCo's kinematics computed)."""
         cr = self.crowd
         d, c = cr.d, cr.cmj
         rotvec = np.zeros(3)
@@ -160,10 +213,6 @@ class PelvisRuntime(BodyRuntime):
             b = self.trunk[j]
             mujoco.mju_quat2Vel(rotvec, self._quat(j), 1.0)
             rot = d.xmat[b].reshape(3, 3)
-            angle = float(np.linalg.norm(rotvec))
-            self.angle_max = max(self.angle_max, angle)
-            self._sq += angle * angle
-            self._n += 1
             # PD per principal axis (body frame), then to the world frame
             tau = rot @ (-self.kp[j] * (rot.T @ rotvec) - self.kd[j] * self._omega(j))
             hip = d.site_xpos[c.hip_site[j]]
@@ -178,7 +227,6 @@ class PelvisRuntime(BodyRuntime):
             self.side_[j] = -self.side_[j]
             self._place_hips(j)
         mujoco.mj_kinematics(self.crowd.m, self.crowd.d)
-        self.before_step()
 
     def side(self) -> np.ndarray:
         return self.side_.copy()

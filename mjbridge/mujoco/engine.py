@@ -744,6 +744,10 @@ class _Runner:
 
     def advance(self, t_stop: float, section_target: int = 0) -> int:
         """Run to ``t_stop``; returns ``fast.ST_DONE``, ``ST_FELL`` or ``ST_SECTION``."""
+        with self.c.body_runtime.active():
+            return self._advance(t_stop, section_target)
+
+    def _advance(self, t_stop: float, section_target: int) -> int:
         c = self.c
         m, d = c.m, c.d
         h = c.h
