@@ -36,6 +36,11 @@ def _cmd_bodies(args) -> int:
                   f"V_mid = {g['midstance_speed']:.6f}, push-off = {g['push_off']:.6f} "
                   f"(point mass {g['point_mass_midstance_speed']:.6f}, "
                   f"{g['point_mass_push_off']:.6f}; residual {g['residual']:.1e})")
+            if g.get("step_width"):
+                print(f"    swaying: step width {g['step_width']:.4g}, mid-stance centre of mass "
+                      f"{g['midstance_x']:+.6f} from the stance foot, lateral velocity "
+                      f"{g['midstance_xd']:+.2e}, heel strike {g['heel_strike_time']:.4f} after "
+                      "mid-stance")
     return 0
 
 
