@@ -118,14 +118,16 @@ def step_widths(result: Result) -> tuple[np.ndarray, np.ndarray]:
 
     The width of a step is the lateral distance between the new footprint and the previous one
     of the same biped (surface frame). The first step of each biped has no predecessor in the
-    table and uses the initial foot on its walking line.
+    table and uses its initial stance foot (the first sample's; on its walking line for the
+    paper's biped).
     """
     times, widths = [], []
     for j in range(result.groups):
         rows = result.steps_of(j)
         if rows.size == 0:
             continue
-        xs = np.concatenate([[result.line_x[j]], rows[:, 2]])
+        first = result.foot[0, j, 0] if result.foot.shape[0] else result.line_x[j]
+        xs = np.concatenate([[first], rows[:, 2]])
         times.append(rows[:, 0])
         widths.append(np.abs(np.diff(xs)))
     if not times:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numba
 
 _SOURCES = ("hybrid.py", "fast.py", "../controller.py", "../mujoco/kernels.py",
-            "../mujoco/native.py", "../mujoco/jumps.py")
+            "../mujoco/native.py", "../mujoco/jumps.py", "../mujoco/body_pelvis.py")
 
 
 def source_digest() -> str:

@@ -292,7 +292,7 @@ def engines(d, path):
 
 def bodies(d, path):
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     n = np.array(d["N"])
     for name, t in d["models"].items():
         mu = t.get("ground_max_abs")
@@ -302,11 +302,20 @@ def bodies(d, path):
         if moving.any():
             ax.scatter(n[moving], np.array(t["rms"])[moving], s=40, facecolors="none",
                        edgecolors=line.get_color(), zorder=3)
+        if "order_parameter" in t:
+            r = np.array([np.nan if v is None else v for v in t["order_parameter"]], float)
+            ax2.plot(n, r, marker="o", ms=4, color=line.get_color(), label=name)
     ax.set_xlabel("number of pedestrians N")
     ax.set_ylabel("steady bridge RMS [l0]")
     ax.set_title(f"MuJoCo body models, P = {d['groups']}, {d['duration']:g} time units "
                  "(open: bridge in motion)", fontsize=9)
     ax.legend(fontsize=8)
+    ax2.set_xlabel("number of pedestrians N")
+    ax2.set_ylabel("mean order parameter (steady window)")
+    ax2.set_ylim(0.0, 1.05)
+    ax2.set_title("synchrony of the bipeds' steps", fontsize=9)
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
     return _save(fig, path)
 
 

@@ -542,13 +542,16 @@ def bodies(ctx: Context) -> dict:
     multipliers, bridge onset and steady RMS against N (P = 4, paper gains).
 
     MuJoCo runs cost ~50x the analytic engine's, so the bridge runs are shorter than fig2b's
-    (600 time units quick, 800 full) on a coarse grid: onsets are to the grid spacing.
+    (600 time units quick, 800 full) on a coarse grid: onsets are to the grid spacing. On rigid
+    ground (200 time units, one biped) each model's step width, lateral sway and, for the pelvis,
+    trunk angles are measured; on the bridge also the mean order parameter and the dominant
+    frequency of X(t) (a swaying body forces the bridge at its stride frequency at every N).
     """
     from mjbridge.mujoco.shooting import body_gait
 
     models = ("point-mass", "legs", "pelvis")
     duration = 600.0 if ctx.quick else 800.0
-    ns = list(range(100, 401, 100)) if ctx.quick else list(range(100, 401, 50))
+    ns = [50, *range(100, 401, 100)] if ctx.quick else [50, *range(100, 401, 50)]
     base = _base(ctx, **{"run.engine": "mujoco"})
     h = base.run.timestep
     gaits = {b: body_gait(b, base.biped.step_frequency, base.biped.speed, h).to_dict()
@@ -580,9 +583,12 @@ def bodies(ctx: Context) -> dict:
                     **walk[k].get("body_stats", {}),
                     "onset_N": onset, "periodic_from_N": periodic_from,
                     "rms": [r["bridge_rms"] for r in rows], "regime": regimes,
+                    "order_parameter": [r["order_parameter_mean"] for r in rows],
+                    "frequency": [r["dominant_frequency"] for r in rows],
                     "fallen": [r["fallen"] for r in rows],
                     "wall_seconds": sum(r["wall_seconds"] for r in rows)}
-    head = {b: {k: v for k, v in t.items() if k not in ("rms", "regime", "fallen")}
+    head = {b: {k: v for k, v in t.items()
+                if k not in ("rms", "regime", "fallen", "order_parameter", "frequency")}
             for b, t in table.items()}
     return {"headline": head, "N": ns, "models": table, "gaits": gaits, "duration": duration,
             "groups": 4}

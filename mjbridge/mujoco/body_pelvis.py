@@ -43,6 +43,7 @@ import math
 import weakref
 
 import mujoco
+import numba
 import numpy as np
 
 from mjbridge.mujoco.bodies import BodyModel, BodyRuntime, register
@@ -66,6 +67,56 @@ def quaternion(rotvec: np.ndarray) -> np.ndarray:
     q = np.array([1.0, 0.0, 0.0, 0.0])
     mujoco.mju_quatIntegrate(q, np.asarray(rotvec, dtype=float), 1.0)
     return q
+
+
+@numba.njit(cache=True)
+def trunk_servo(qpos, qvel, xmat, xipos, site_xpos, quat_adr, omega_adr, trunk, hip, foot, kp,
+                kd, surface, xfrc):
+    """The trunk servo's torque and its ground reaction of every biped into ``xfrc``.
+
+    Args:
+        qpos, qvel, xmat, xipos, site_xpos: MjData arrays (kinematics computed).
+        quat_adr, omega_adr: (P,) qpos / dof addresses of the trunk ball joints.
+        trunk, hip, foot: (P,) trunk body, stance-hip site and foot site ids.
+        kp, kd: (P, 3) stiffness and damping per principal axis [m_h l0^2 per time unit^2, per
+            time unit].
+        surface: the surface body's id.
+        xfrc: MjData ``xfrc_applied`` (nbody, 6), written for the trunks and the surface.
+    """
+    for k in range(6):
+        xfrc[surface, k] = 0.0
+    for j in range(trunk.shape[0]):
+        a = quat_adr[j]
+        w, x, y, z = qpos[a], qpos[a + 1], qpos[a + 2], qpos[a + 3]
+        # rotation vector of the unit quaternion (the shorter way round)
+        if w < 0.0:
+            w, x, y, z = -w, -x, -y, -z
+        s = np.sqrt(x * x + y * y + z * z)
+        scale = 2.0 * np.arctan2(s, w) / s if s > 1e-14 else 2.0
+        rv0, rv1, rv2 = x * scale, y * scale, z * scale
+        b = trunk[j]
+        e = xmat[b]  # row-major 3 x 3 body -> world
+        tau = np.zeros(3)
+        for i in range(3):  # torque about body axis i, PD per principal axis
+            local = e[i] * rv0 + e[3 + i] * rv1 + e[6 + i] * rv2  # (R^T rv)_i
+            tl = -kp[j, i] * local - kd[j, i] * qvel[omega_adr[j] + i]
+            for k in range(3):
+                tau[k] += e[3 * k + i] * tl
+        h = site_xpos[hip[j]]
+        p = site_xpos[foot[j]]
+        r0, r1, r2 = h[0] - p[0], h[1] - p[1], h[2] - p[2]
+        rr = r0 * r0 + r1 * r1 + r2 * r2
+        f0 = (r1 * tau[2] - r2 * tau[1]) / rr
+        f1 = (r2 * tau[0] - r0 * tau[2]) / rr
+        f2 = (r0 * tau[1] - r1 * tau[0]) / rr
+        a0, a1, a2 = h[0] - xipos[b, 0], h[1] - xipos[b, 1], h[2] - xipos[b, 2]
+        xfrc[b, 0], xfrc[b, 1], xfrc[b, 2] = f0, f1, f2
+        xfrc[b, 3] = tau[0] + a1 * f2 - a2 * f1
+        xfrc[b, 4] = tau[1] + a2 * f0 - a0 * f2
+        xfrc[b, 5] = tau[2] + a0 * f1 - a1 * f0
+        xfrc[surface, 0] -= f0
+        xfrc[surface, 1] -= f1
+        xfrc[surface, 2] -= f2
 
 
 # MjData id -> weak reference to the PelvisRuntime whose servo forces it gets.
@@ -204,23 +255,11 @@ class PelvisRuntime(BodyRuntime):
 
     def servo_forces(self) -> None:
         """The trunk servo's torque and its ground reaction into ``xfrc_applied`` at the current
-        positions and velocities (MuJoCo's kinematics computed)."""
-        cr = self.crowd
-        d, c = cr.d, cr.cmj
-        rotvec = np.zeros(3)
-        d.xfrc_applied[self.surface] = 0.0
-        for j in range(cr.p):
-            b = self.trunk[j]
-            mujoco.mju_quat2Vel(rotvec, self._quat(j), 1.0)
-            rot = d.xmat[b].reshape(3, 3)
-            # PD per principal axis (body frame), then to the world frame
-            tau = rot @ (-self.kp[j] * (rot.T @ rotvec) - self.kd[j] * self._omega(j))
-            hip = d.site_xpos[c.hip_site[j]]
-            r = hip - d.site_xpos[c.foot_site[j]]
-            f = np.cross(r, tau) / float(r @ r)
-            d.xfrc_applied[b, :3] = f
-            d.xfrc_applied[b, 3:] = tau + np.cross(hip - d.xipos[b], f)
-            d.xfrc_applied[self.surface, :3] -= f
+        positions and velocities (MuJoCo's kinematics computed; :func:`trunk_servo`)."""
+        d, c = self.crowd.d, self.crowd.cmj
+        trunk_servo(d.qpos, d.qvel, d.xmat, d.xipos, d.site_xpos, self.quat_adr, self.omega_adr,
+                    self.trunk, c.hip_site, c.foot_site, self.kp, self.kd, self.surface,
+                    d.xfrc_applied)
 
     def heel_strike(self, group: list[int]) -> None:
         for j in group:
