@@ -302,13 +302,19 @@ def bodies(d, path):
         if moving.any():
             ax.scatter(n[moving], np.array(t["rms"])[moving], s=40, facecolors="none",
                        edgecolors=line.get_color(), zorder=3)
+        fell = np.array([bool(f) for f in t.get("fallen", [[]] * n.size)])
+        if fell.any():
+            ax.scatter(n[fell], np.array(t["rms"])[fell], s=70, marker="x",
+                       color=line.get_color(), zorder=4)
         if "order_parameter" in t:
             r = np.array([np.nan if v is None else v for v in t["order_parameter"]], float)
             ax2.plot(n, r, marker="o", ms=4, color=line.get_color(), label=name)
+            if fell.any():
+                ax2.scatter(n[fell], r[fell], s=70, marker="x", color=line.get_color(), zorder=4)
     ax.set_xlabel("number of pedestrians N")
     ax.set_ylabel("steady bridge RMS [l0]")
     ax.set_title(f"MuJoCo body models, P = {d['groups']}, {d['duration']:g} time units "
-                 "(open: bridge in motion)", fontsize=9)
+                 "(open: bridge in motion; x: a biped fell)", fontsize=9)
     ax.legend(fontsize=8)
     ax2.set_xlabel("number of pedestrians N")
     ax2.set_ylabel("mean order parameter (steady window)")

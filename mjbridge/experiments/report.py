@@ -236,19 +236,38 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
     if (folder / "bodies.json").is_file():
         bd = _load(folder, "bodies")
         bh = bd["headline"]
+        ns = bd["N"]
+
+        def first_fall(b):
+            falls = [n for n, f in zip(ns, bd["models"][b]["fallen"], strict=True) if f]
+            return f", a biped falls from N = {falls[0]}" if falls else ""
+
+        def sway(v):
+            if not v.get("ground_sway"):
+                return ""
+            return (f", on rigid ground step width {_f(v['ground_step_width']['mean'], 3)} and "
+                    f"sway {_f(v['ground_sway'], 3)} l0, trunk within "
+                    f"{_f(v.get('trunk_angle_max'), 2)} rad")
+
         desc = "; ".join(
             f"{b}: V_mid {_f(v['midstance_speed'], 4)}, push-off {_f(v['push_off'], 3)}, ground "
-            f"max abs mu {_f(v['ground_max_abs'], 3)}, bridge in motion from N = {v['onset_N']}, "
-            f"periodic from {v['periodic_from_N']}, RMS at N = {bd['N'][-1]} "
-            f"{_f(bd['models'][b]['rms'][-1], 3)}" for b, v in bh.items())
-        richer = [b for b in bh if b != "point-mass"]
-        ok = all(bh[b]["onset_N"] is not None and not any(bd["models"][b]["fallen"])
-                 for b in richer)
+            f"max abs mu {_f(v['ground_max_abs'], 3)}{sway(v)}, bridge in motion from "
+            f"N = {v['onset_N']}, periodic from {v['periodic_from_N']}, RMS at N = {ns[0]} / "
+            f"{ns[-1]} {_f(bd['models'][b]['rms'][0], 3)} / {_f(bd['models'][b]['rms'][-1], 3)}"
+            f"{first_fall(b)}" for b, v in bh.items())
+        planar = [b for b in bh if b != "point-mass" and not bh[b].get("ground_sway")]
+        swaying = [b for b in bh if bh[b].get("ground_sway")]
+        ok = not swaying and all(
+            bh[b]["onset_N"] is not None and bh[b]["onset_N"] > ns[0]
+            and not any(bd["models"][b]["fallen"]) for b in planar)
         row("(beyond the paper) the same threshold behaviour with richer bodies (MuJoCo)",
             "-", desc + f" (P = {bd['groups']}, {_f(bd['duration'])} time units)",
             "`mjbridge reproduce bodies`", "bodies.png", REPRODUCED if ok else PARTLY,
-            "Rule: every richer body model walks on the bridge without falling and shakes it "
-            "above some N. Onsets are to the grid spacing of this shorter, coarser sweep.")
+            "Rule: every richer body model stays at rest below some N, shakes the bridge above "
+            "it and never falls. A swaying body (hip width) forces the bridge at its stride "
+            "frequency at every N, so it has no rest regime by construction: the row is then "
+            "partly reproduced and its numbers say what the sway changes. Onsets are to the "
+            "grid spacing of this shorter, coarser sweep.")
     en = h["engines"]["cases"]
     row("(engines) MuJoCo engine agrees with the analytic engine", "-",
         "; ".join(f"{k}: max |dX| {_f(v['max_bridge_x_diff'], 2)}, max |d body| "
