@@ -242,3 +242,31 @@ def test_cli_errors_exit_2_with_one_line(bridge_run, tmp_path, capsys, args, mes
     assert main([a.format(**fill) for a in args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("mjbridge: error: ") and message in err
+
+
+def test_pelvis_is_drawn_with_its_legs_from_the_hips():
+    """A swaying rigid body is drawn upright at its saved centre of mass, its stance leg from the
+    stance-side hip: the drawn leg is l0 long and nearly vertical across, to within what the
+    undrawn trunk tilt moves the hips (theta_max (0.2305 + 0.085) l0 ~ 0.011 l0 at 0.035 rad,
+    half as much again for the poses between samples); from the wrong hip it would lean 0.17 l0
+    across."""
+    from mjbridge.params import CrowdParams, RunParams, Scenario
+    from mjbridge.render import Scene
+
+    sc = Scenario(surface=SurfaceParams(kind="ground"),
+                  crowd=CrowdParams(pedestrians=1.0, groups=1),
+                  run=RunParams(duration=8.0, engine="mujoco", body="pelvis"))
+    result = mjbridge.simulate(sc)
+    tilt = result.stats["trunk_angle_max"]
+    bound = 1.5 * tilt * (0.2305 + 0.085)
+    with Scene(result, W, H) as scene:
+        leg = scene.model.tendon("biped0/leg").id
+        for t in np.linspace(0.5, 7.5, 15):
+            scene._set_pose(scene.replay.pose(float(t)))
+            d = scene.data
+            hip = d.site_xpos[scene._hip_site[0]]
+            foot = d.site_xpos[scene._foot_site[0]]
+            assert d.ten_length[leg] == pytest.approx(1.0, abs=bound)
+            assert abs(hip[0] - foot[0]) < 0.05
+        image = scene.render(4.0)
+    assert image.std() > 20.0

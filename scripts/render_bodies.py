@@ -1,0 +1,59 @@
+"""Videos of every MuJoCo body model walking on the bridge (``docs/bodies/``).
+
+Each model is simulated once (N = 300 pedestrians as P = 4 bipeds, 200 time units, paper preset,
+seed 1), the run is saved as ``<body>.npz`` and the video is made from the saved run: the stretch
+180-190 time units, bridge motion exaggerated 5x, 640 x 360 at 30 frames per second (10 s of
+video, 3.2 s of walking).
+
+Usage::
+
+    python scripts/render_bodies.py [--out docs/bodies] [--bodies point-mass legs pelvis]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from mjbridge.engines import simulate  # noqa: E402
+from mjbridge.mujoco import bodies  # noqa: E402
+from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams  # noqa: E402
+from mjbridge.render import render_video  # noqa: E402
+from mjbridge.result import Result  # noqa: E402
+
+PEDESTRIANS = 300.0
+GROUPS = 4
+DURATION = 200.0  # [time units]
+WINDOW = (180.0, 190.0)  # rendered stretch [time units]
+EXAGGERATE = 5.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/bodies", help="output folder")
+    ap.add_argument("--bodies", nargs="*", default=list(bodies.names()))
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for body in args.bodies:
+        sc = Scenario(surface=SurfaceParams(kind="bridge"),
+                      crowd=CrowdParams(pedestrians=PEDESTRIANS, groups=GROUPS, seed=1),
+                      run=RunParams(duration=DURATION, engine="mujoco", body=body))
+        data = out / f"{body}.npz"
+        t0 = time.perf_counter()
+        simulate(sc).save(data)
+        t1 = time.perf_counter()
+        video = render_video(Result.load(data), out / f"{body}.mp4", width=640, height=360,
+                             start=WINDOW[0], end=WINDOW[1], exaggerate=EXAGGERATE,
+                             progress=False)
+        t2 = time.perf_counter()
+        print(f"{body}: simulated {DURATION:g} time units in {t1 - t0:.1f} s, rendered "
+              f"{video.frames} frames in {t2 - t1:.1f} s -> {out / (body + '.mp4')}")
+
+
+if __name__ == "__main__":
+    main()
