@@ -46,7 +46,9 @@ import mujoco
 import numba
 import numpy as np
 
+from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco.bodies import BodyModel, BodyRuntime, register
+from mjbridge.mujoco.surface import SURFACE_BODY
 
 HIP_WIDTH = 0.17  # between the hip joint centres [l0] (Winter 2009 Fig. 4.1: ~0.09 H)
 STEP_WIDTH = HIP_WIDTH  # nominal lateral distance between successive feet: feet under the hips
@@ -169,7 +171,7 @@ class PelvisRuntime(BodyRuntime):
         self.quat_adr = m.jnt_qposadr[jid].astype(np.int64)
         self.omega_adr = m.jnt_dofadr[jid].astype(np.int64)
         self.reach = crowd.cmj.reach_site
-        self.surface = int(mujoco.mj_name2id(m, o.mjOBJ_BODY, "surface"))
+        self.surface = int(mujoco.mj_name2id(m, o.mjOBJ_BODY, SURFACE_BODY))
         inertia = m.body_inertia[self.trunk]  # (P, 3) principal inertia [m_h l0^2]
         self.kp = inertia * TRUNK_OMEGA**2
         self.kd = inertia * 2.0 * TRUNK_ZETA * TRUNK_OMEGA
@@ -224,6 +226,9 @@ class PelvisRuntime(BodyRuntime):
         for j in range(cr.p):
             hip = d.site_xpos[c.hip_site[j]]
             rx, ry = hip[0] - cr.foot[j, 0] - xs, hip[1] - cr.foot[j, 1]
+            if rx * rx + ry * ry >= 1.0:
+                raise MjbridgeError(f"biped {j}: its stance hip is out of the leg's reach of "
+                                    "its stance foot in the state to load")
             d.qpos[c.root_qpos[j, 2]] += math.sqrt(1.0 - rx * rx - ry * ry) - hip[2]
         mujoco.mj_kinematics(m, d)
         for j in range(cr.p):
