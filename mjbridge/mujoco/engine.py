@@ -53,7 +53,14 @@ compiled path and only that one:
 * ``leg_force``: every leg-force reading (step-start checks, exact force checks, tension guard)
   goes through it; the scanner's compiled screen on the tendon force only decides when to read;
 * ``heel_strike``, ``load``: called at the heel strike (after the feet move, before the
-  projection) and when a state is loaded.
+  projection) and when a state is loaded;
+* ``active``: a context around every run of the loop (``_Runner.advance``), e.g. the ``pelvis``
+  model's trunk servo, whose forces MuJoCo's passive-force callback sets at every RK4 stage,
+  including the compiled re-steps';
+* a body declaring a ``reach`` site has its geometric heel-strike guard taken there (the
+  swing-side hip) instead of at the stance hip; a swaying body (``step_width``) plans through the
+  controller with the lateral nominal of its orbit, mirrored by the runtime's ``side()``, and
+  states carry its internal state (``CrowdState.body``).
 
 The point-mass biped overrides none, so its crowd runs fully compiled
 (``tests/test_mujoco_bodies.py`` checks both paths).
