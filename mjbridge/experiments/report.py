@@ -291,7 +291,8 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
         f"preset `{base}` (v = 0.3, f = {f_base}, gains 1, 2, 2, -0.5, w = 1/2, mid-stance "
         "measurement, geometric heel strike, Millennium Bridge, bridge X(0) = 1e-4) is used "
         "unless a row says otherwise; runs are 1500 time units with the steady state over the "
-        "final 200. Figures are in `docs/reproduction/`."
+        "final 200. The figures and the data behind every number are written by that command into "
+        "`docs/reproduction/` (outputs, not kept in the repository)."
         + (" **These numbers come from a --quick run.**" if quick else ""),
         "",
         "| claim | paper | mjbridge | command | figure | verdict |",
