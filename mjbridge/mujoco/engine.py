@@ -462,33 +462,23 @@ class _Crowd:
                                             EVENT_TIME_TOL, MAX_LOCATE_ITERATIONS, FINISH_SPAN)
             self.counts["event_resteps"] += resteps
             return s
-        tol = EVENT_TIME_TOL / hs  # [fraction of the step]
-        aim = 0.5 * tol
+        tol, aim, s = kn.locate_start(s_pred, EVENT_TIME_TOL, hs)
         a, b = 0.0, 1.0  # not crossed at a, crossed at b
-        s = min(max(s_pred + aim, aim), 1.0)
         at = 1.0
+        is_mid = kind == GK_MID
         for _ in range(MAX_LOCATE_ITERATIONS):
             self.step_from(self.state0, t0, s * hs)
             self.counts["event_resteps"] += 1
             at = s
             g, rate = self.probe(kind, j)
-            f, fd = sign * g, sign * rate * hs
-            if f >= 0.0 and not (kind == GK_MID and f == 0.0):
-                b = s
-                if f <= 1e-15 or (fd > 0.0 and f <= fd * tol):
-                    break
-            else:
-                a = s
-            if b - a <= tol:
+            code, a, b, s_new = kn.locate_update(sign * g, sign * rate * hs, s, a, b, tol, aim,
+                                                 hs, FINISH_SPAN, is_mid)
+            if code == kn.LOC_DONE:
                 break
-            s_new = s - f / fd + aim if fd > 0.0 else math.nan
-            if not (a < s_new < b):
-                s_new = 0.5 * (a + b)
-            elif abs(s_new - s) * hs <= FINISH_SPAN:
+            if code == kn.LOC_FINISH:
                 self.taylor(t0 + s_new * hs)
                 g, rate = self.probe(kind, j)
-                f, fd = sign * g, sign * rate * hs
-                if f > 0.0 and (f <= 1e-15 or f <= fd * tol):
+                if kn.finish_accepted(sign * g, sign * rate * hs, tol):
                     return s_new
                 at = math.nan  # not landed: re-step as before (the data is off the grid of s)
             s = s_new

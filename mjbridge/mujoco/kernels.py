@@ -249,6 +249,57 @@ def _targets(legc, leg_c0, eq_data, leg_eq, held, fp):
     fp[FP_HAS_PREV] = 1.0
 
 
+# The event search's iteration outcomes (locate_update).
+LOC_DONE, LOC_NEXT, LOC_FINISH = 0, 1, 2
+
+
+@_jit
+def locate_start(s_pred, time_tol, hs):
+    """Start of the event search inside a step of ``hs``: ``(tol, aim, s)``, the tolerance and
+    the aim past the crossing as fractions of the step, and the first fraction to re-step to
+    (the predicted crossing plus the aim)."""
+    tol = time_tol / hs
+    aim = 0.5 * tol
+    return tol, aim, min(max(s_pred + aim, aim), 1.0)
+
+
+@_jit
+def locate_update(f, fd, s, a, b, tol, aim, hs, finish_span, is_mid):
+    """One iteration of the event search on the state re-stepped to the fraction ``s``.
+
+    The one search of both run loops (``engine._Crowd.locate`` in Python, ``native.locate``
+    compiled). ``f``, ``fd``: the signed guard (>= 0: crossed; a mid-stance guard at exactly 0
+    has not) and its rate per step fraction; ``[a, b]``: not crossed at a, crossed at b.
+
+    Returns:
+        ``(code, a, b, s_next)``: ``LOC_DONE`` (the event is at b, within the tolerance),
+        ``LOC_NEXT`` (re-step to ``s_next``: a Newton step inside the bracket, else its middle)
+        or ``LOC_FINISH`` (the Newton step is within ``finish_span``: finish by a Taylor step to
+        ``s_next`` and accept it if :func:`finish_accepted`).
+    """
+    if f >= 0.0 and not (is_mid and f == 0.0):
+        b = s
+        if f <= 1e-15 or (fd > 0.0 and f <= fd * tol):
+            return LOC_DONE, a, b, s
+    else:
+        a = s
+    if b - a <= tol:
+        return LOC_DONE, a, b, s
+    s_new = s - f / fd + aim if fd > 0.0 else np.nan
+    if not (a < s_new < b):
+        return LOC_NEXT, a, b, 0.5 * (a + b)
+    if abs(s_new - s) * hs <= finish_span:
+        return LOC_FINISH, a, b, s_new
+    return LOC_NEXT, a, b, s_new
+
+
+@_jit
+def finish_accepted(f, fd, tol):
+    """Whether a Taylor-finished state (signed guard ``f``, rate ``fd``) is past the crossing by
+    at most the tolerance."""
+    return f > 0.0 and (f <= 1e-15 or f <= fd * tol)
+
+
 @intrinsic
 def _as_pointer(typingctx, address):
     """An int64 address as a ``float64*`` (for :func:`numba.carray`)."""

@@ -297,10 +297,8 @@ def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, sign, i
     Returns:
         The fraction s in (0, 1] of the step at which the event happens (MuJoCo's data there).
     """
-    tol = time_tol / hs
-    aim = 0.5 * tol
+    tol, aim, s = kn.locate_start(s_pred, time_tol, hs)
     a, b = 0.0, 1.0
-    s = min(max(s_pred + aim, aim), 1.0)
     at = 1.0
     resteps = 0
     for _ in range(max_iterations):
@@ -308,27 +306,18 @@ def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, sign, i
         resteps += 1
         at = s
         _probe(fns, ptrs, addr, dims, topo, slot, j, work)
-        f, fd = sign * work[0], sign * work[1] * hs
-        if f >= 0.0 and not (is_mid and f == 0.0):
-            b = s
-            if f <= 1e-15 or (fd > 0.0 and f <= fd * tol):
-                break
-        else:
-            a = s
-        if b - a <= tol:
+        code, a, b, s_new = kn.locate_update(sign * work[0], sign * work[1] * hs, s, a, b, tol,
+                                             aim, hs, finish_span, is_mid)
+        if code == kn.LOC_DONE:
             break
-        s_new = s - f / fd + aim if fd > 0.0 else np.nan
-        if not (a < s_new < b):
-            s_new = 0.5 * (a + b)
-        elif abs(s_new - s) * hs <= finish_span:
+        if code == kn.LOC_FINISH:
             t = t0 + s_new * hs
             time = _f64(ptrs[P_DATA] + ptrs[P_OFF_TIME])
             taylor(fns, ptrs, qpos, qvel, qacc, scratch, t - time[0])
             time[0] = t
             _enforce(ptrs, fpar, t)
             _probe(fns, ptrs, addr, dims, topo, slot, j, work)
-            f, fd = sign * work[0], sign * work[1] * hs
-            if f > 0.0 and (f <= 1e-15 or f <= fd * tol):
+            if kn.finish_accepted(sign * work[0], sign * work[1] * hs, tol):
                 work[2] = resteps
                 return s_new
             at = np.nan
