@@ -9,7 +9,7 @@ import pytest
 from mjbridge.analytic.setup import setup
 from mjbridge.mujoco import bodies, jumps
 from mjbridge.mujoco.engine import _Crowd, _Runner, compiled_crowd, simulate
-from mjbridge.mujoco.shooting import body_gait
+from mjbridge.mujoco.shooting import O_INTERNAL, O_X, body_gait
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
 
 BODIES = bodies.names()
@@ -166,9 +166,13 @@ def test_pelvis_walks_with_a_step_width_and_a_lateral_sway():
     feet = res.footsteps[:, 2]
     np.testing.assert_allclose(np.abs(np.diff(feet)), g.step_width, atol=1e-4)
     x = res.body[res.t > 20.0, 0, 0]
-    orbit_x = g.orbit[:, 1] + 0.5 * g.step_width  # relative to the line between the feet
+    orbit_x = g.orbit[:, O_X] + 0.5 * g.step_width  # relative to the line between the feet
     np.testing.assert_allclose(0.5 * (x.max() - x.min()), np.abs(orbit_x).max(), rtol=0.05)
-    assert 0.0 < res.stats["trunk_angle_max"] < 0.1
+    # the trunk's largest tilt is the orbit's, both read once a timestep: they differ by at
+    # most the angle's change over one step, max |omega| h
+    tilt = np.linalg.norm(g.orbit[:, O_INTERNAL:O_INTERNAL + 3], axis=1)
+    omega = np.linalg.norm(g.orbit[:, O_INTERNAL + 3:O_INTERNAL + 6], axis=1)
+    assert res.stats["trunk_angle_max"] == pytest.approx(tilt.max(), abs=omega.max() * 0.01)
 
 
 def test_pelvis_hip_torque_reaction_keeps_total_momentum():
@@ -193,18 +197,22 @@ def test_pelvis_hip_torque_reaction_keeps_total_momentum():
 
     h = 1e-3
     m.opt.timestep = h
-    impulse = 0.0
-    servo = 0.0
+    surface = crowd.body_runtime.surface
+    spring = reaction = 0.0  # impulses of the spring and damper, and of the servo's reaction
     with crowd.body_runtime.active():  # (what the engine's run loop does)
         p0, f0 = momentum_and_force()
+        r0 = float(d.xfrc_applied[surface, 0])
         for _ in range(100):
             mujoco.mj_step(m, d)
-            servo = max(servo, float(np.abs(d.xfrc_applied[crowd.body_runtime.surface, 0])))
             p1, f1 = momentum_and_force()
-            impulse += 0.5 * (f0 + f1) * h
-            f0 = f1
-    assert servo > 1e-3  # the reaction is there and large against the tolerance
-    assert p1 - p0 == pytest.approx(impulse, abs=1e-7)
+            r1 = float(d.xfrc_applied[surface, 0])
+            spring += 0.5 * (f0 + f1) * h
+            reaction += 0.5 * (r0 + r1) * h
+            f0, r0 = f1, r1
+    # The trapezoid sums are good to O(h^2) (~1e-7 here); the servo's reaction on the surface
+    # is an impulse of order 1, which the balance would miss by that much without it.
+    assert abs(reaction) > 0.1
+    assert p1 - p0 == pytest.approx(spring, abs=1e-6 * abs(reaction))
 
 
 def test_pelvis_stride_multipliers_are_the_step_maps_squared():

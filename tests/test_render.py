@@ -250,6 +250,7 @@ def test_pelvis_is_drawn_with_its_legs_from_the_hips():
     undrawn trunk tilt moves the hips (theta_max (0.2305 + 0.085) l0 ~ 0.011 l0 at 0.035 rad,
     half as much again for the poses between samples); from the wrong hip it would lean 0.17 l0
     across."""
+    from mjbridge.mujoco.body_pelvis import COM_ABOVE_HIPS, HIP_WIDTH
     from mjbridge.params import CrowdParams, RunParams, Scenario
     from mjbridge.render import Scene
 
@@ -258,7 +259,7 @@ def test_pelvis_is_drawn_with_its_legs_from_the_hips():
                   run=RunParams(duration=8.0, engine="mujoco", body="pelvis"))
     result = mjbridge.simulate(sc)
     tilt = result.stats["trunk_angle_max"]
-    bound = 1.5 * tilt * (0.2305 + 0.085)
+    bound = 1.5 * tilt * (COM_ABOVE_HIPS + 0.5 * HIP_WIDTH)
     with Scene(result, W, H) as scene:
         leg = scene.model.tendon("biped0/leg").id
         for t in np.linspace(0.5, 7.5, 15):
@@ -267,6 +268,6 @@ def test_pelvis_is_drawn_with_its_legs_from_the_hips():
             hip = d.site_xpos[scene._hip_site[0]]
             foot = d.site_xpos[scene._foot_site[0]]
             assert d.ten_length[leg] == pytest.approx(1.0, abs=bound)
-            assert abs(hip[0] - foot[0]) < 0.05
+            assert abs(hip[0] - foot[0]) < 0.3 * HIP_WIDTH
         image = scene.render(4.0)
     assert image.std() > 20.0

@@ -111,6 +111,7 @@ class SectionMap:
         self.model: CrowdModel = build_model(self.scenario)
         self.sways = False
         self.internal: tuple[str, ...] = ()
+        self._mirror = np.zeros(0)
         self.body_gait = None
         if self.engine == "mujoco" and self.scenario.run.body != "point-mass":
             from mjbridge.mujoco import bodies

@@ -105,10 +105,6 @@ class BodyRuntime:
         """
         return tendon_force
 
-    def stance_state(self) -> np.ndarray:
-        """(P,) discrete state of each biped beyond the engine's (e.g. which leg is in stance)."""
-        return np.zeros(self.crowd.p, dtype=np.int64)
-
     def side(self) -> np.ndarray:
         """(P,) +1 where the stance leg hangs from the right (+x) hip, -1 the left: the sign of
         a swaying nominal gait's lateral terms (all +1 for legs meeting at one hip)."""

@@ -34,13 +34,17 @@ import mujoco
 import numpy as np
 
 from mjbridge.analytic import hybrid as hy
+from mjbridge.mujoco.assets import load_spec
 from mjbridge.mujoco.bodies import BodyModel, BodyRuntime, recentre, register, site_jacobian
 
 LEGS = ("a", "b")
 JOINTS = ("roll", "pitch", "length")
-LEG_MASS = 0.161  # per leg [m_h] (Winter 2009, Table 4.1: thigh + leg + foot)
-LEG_COM = 0.447  # centre of mass below the hip [l0] (Winter 2009)
-LEG_GYRATION = 0.326  # radius of gyration about the leg's centre of mass [l0] (Winter 2009)
+# The leg's anthropometry is in the MJCF (Winter 2009, Table 4.1; see models/biped_legs.xml);
+# read here for the parameter table only.
+_LEG = load_spec("biped_legs.xml").body("leg_a")
+LEG_MASS = float(_LEG.mass)  # per leg [m_h]
+LEG_COM = -float(_LEG.ipos[2])  # centre of mass below the hip [l0]
+LEG_GYRATION = math.sqrt(float(_LEG.inertia[0]) / LEG_MASS)  # about the leg's COM [l0]
 SERVO_OMEGA = 30.0  # swing-leg servo natural frequency [1/time unit]; h omega = 0.3 at h = 0.01
 CLEARANCE = 0.05  # swing-leg shortening at mid-swing, fraction of its length [1]
 REPLAN_BLEND = 0.3  # time over which the swing target moves to a new plan [time units]
@@ -62,25 +66,20 @@ class LegsRuntime(BodyRuntime):
 
     @classmethod
     def add_to_spec(cls, spec, pre, mass, solref, solimp):
-        inertia = mass * LEG_MASS * (LEG_COM**2 + LEG_GYRATION**2)  # about the hip [m_h l0^2]
         for k, leg in enumerate(LEGS):
             spec.add_equality(name=f"{pre}leg_{leg}_pin", type=mujoco.mjtEq.mjEQ_CONNECT,
                               objtype=mujoco.mjtObj.mjOBJ_SITE, name1=f"{pre}leg_{leg}_toe",
                               name2=f"{pre}foot", solref=solref, solimp=solimp, active=k == 0)
-            for joint in JOINTS:
-                inert = mass * LEG_MASS if joint == "length" else inertia
-                kp, kv = inert * SERVO_OMEGA**2, 2.0 * inert * SERVO_OMEGA
+            for joint in JOINTS:  # gains are set per stance by the runtime (set_stance)
                 name = f"{pre}leg_{leg}_{joint}"
                 spec.add_actuator(name=f"{name}_pos", target=name,
                                   trntype=mujoco.mjtTrn.mjTRN_JOINT,
                                   gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-                                  biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-                                  gainprm=[kp] + [0.0] * 9, biasprm=[0.0, -kp, -kv] + [0.0] * 7)
+                                  biastype=mujoco.mjtBias.mjBIAS_AFFINE)
                 spec.add_actuator(name=f"{name}_vel", target=name,
                                   trntype=mujoco.mjtTrn.mjTRN_JOINT,
                                   gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-                                  biastype=mujoco.mjtBias.mjBIAS_NONE,
-                                  gainprm=[kv] + [0.0] * 9)
+                                  biastype=mujoco.mjtBias.mjBIAS_NONE)
 
     def __init__(self, crowd):
         super().__init__(crowd)
@@ -103,12 +102,14 @@ class LegsRuntime(BodyRuntime):
                              for j in range(p)])
         self.toe = np.array([[ident(o.mjOBJ_SITE, f"{pre[j]}leg_{leg}_toe") for leg in LEGS]
                              for j in range(p)])
-        # Servo gains from the leg masses (the compiled model is shared between runs and its
-        # gains are switched per stance, so they are never read back from it).
+        # Servo gains from the compiled leg links (the compiled model is shared between runs
+        # and its gains are switched per stance, so they are never read back from it): the
+        # roll and pitch hinges see the link's inertia about the hip (parallel axes), the
+        # slide its mass.
         body = m.jnt_bodyid[jid[:, :, 0]]  # (P, 2) leg bodies
-        leg_mass = m.body_mass[body][:, :, None]
-        inert = np.where(np.arange(3) == 2, leg_mass,
-                         leg_mass * (LEG_COM**2 + LEG_GYRATION**2))  # (P, 2, 3)
+        leg_mass = m.body_mass[body]
+        about_hip = m.body_inertia[body, 0] + leg_mass * m.body_ipos[body, 2] ** 2
+        inert = np.stack([about_hip, about_hip, leg_mass], axis=-1)  # (P, 2, 3)
         kp, kv = inert * SERVO_OMEGA**2, 2.0 * inert * SERVO_OMEGA
         self.gain_pos = kp
         self.bias_pos = np.stack([np.zeros_like(kp), -kp, -kv], axis=-1)
@@ -350,8 +351,8 @@ class LegsRuntime(BodyRuntime):
             total[j] += float(d.efc_force[r] @ u) / float(np.linalg.norm(u))
         return total
 
-    def stance_state(self) -> np.ndarray:
-        return self.stance.copy()
+    def stats(self) -> dict:
+        return {"landing_error": self.landing_error}
 
 
 LEGS_MODEL = register(BodyModel(

@@ -47,12 +47,17 @@ import numba
 import numpy as np
 
 from mjbridge.errors import MjbridgeError
+from mjbridge.mujoco.assets import load_spec
 from mjbridge.mujoco.bodies import BodyModel, BodyRuntime, register
 from mjbridge.mujoco.surface import SURFACE_BODY
 
-HIP_WIDTH = 0.17  # between the hip joint centres [l0] (Winter 2009 Fig. 4.1: ~0.09 H)
+# The anthropometry is in the MJCF (Winter 2009, de Leva 1996; see models/biped_pelvis.xml).
+_SPEC = load_spec("biped_pelvis.xml")
+HIP_WIDTH = float(_SPEC.site("hip_right").pos[0] - _SPEC.site("hip_left").pos[0])  # [l0]
+COM_ABOVE_HIPS = float(_SPEC.body("body").ipos[2])  # above the hips' midpoint [l0]
+_INERTIA = tuple(float(i) for i in _SPEC.body("body").inertia)  # principal [m_h l0^2]
+del _SPEC
 STEP_WIDTH = HIP_WIDTH  # nominal lateral distance between successive feet: feet under the hips
-COM_ABOVE_HIPS = 0.2305  # body centre of mass above the hips' midpoint [l0] (see the MJCF)
 TRUNK_OMEGA = 10.0  # trunk orientation servo natural frequency [1/time unit]
 TRUNK_ZETA = 1.0  # its damping ratio [1]
 
@@ -250,10 +255,8 @@ class PelvisRuntime(BodyRuntime):
     def before_step(self) -> None:
         """Trunk angle statistics (the servo's forces are set at every evaluation of the
         dynamics by :meth:`servo_forces`)."""
-        rotvec = np.zeros(3)
         for j in range(self.crowd.p):
-            mujoco.mju_quat2Vel(rotvec, self._quat(j), 1.0)
-            angle = float(np.linalg.norm(rotvec))
+            angle = float(np.linalg.norm(rotation_vector(self._quat(j))))
             self.angle_max = max(self.angle_max, angle)
             self._sq += angle * angle
             self._n += 1
@@ -274,9 +277,6 @@ class PelvisRuntime(BodyRuntime):
 
     def side(self) -> np.ndarray:
         return self.side_.copy()
-
-    def stance_state(self) -> np.ndarray:
-        return self.side_.astype(np.int64)
 
     def internal_state(self) -> np.ndarray:
         d = self.crowd.d
@@ -306,7 +306,7 @@ PELVIS_MODEL = register(BodyModel(
         ("nominal step width", f"{STEP_WIDTH}", "l0", "choice: feet under the hips"),
         ("centre of mass above the hips", f"{COM_ABOVE_HIPS}", "l0",
          "Winter 2009 (HAT COM 0.626 x 0.543 l0 above the hips)"),
-        ("principal inertia (x, y, z)", "0.0663, 0.0686, 0.0081", "m_h l0^2",
+        ("principal inertia (x, y, z)", ", ".join(f"{i:g}" for i in _INERTIA), "m_h l0^2",
          "Winter 2009 HAT radius of gyration 0.496; de Leva 1996 trunk long axis 0.169"),
         ("trunk servo natural frequency", f"{TRUNK_OMEGA}", "1/sqrt(l0/g)", "choice"),
         ("trunk servo damping ratio", f"{TRUNK_ZETA}", "1", "choice"),
