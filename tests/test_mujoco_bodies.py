@@ -219,11 +219,12 @@ def test_pelvis_stride_multipliers_are_the_step_maps_squared():
     """The mirrored step map applied twice is the stride map, so the stride map's multipliers are
     the squares of the step map's; paper gains: stable.
 
-    Tolerances: a map restarted at the section (the body model rebuilds z, zdot and the soft leg
-    constraint's state from the section coordinates) differs from the continuing run by ~4e-7 at
-    h = 0.01 (first order in h; 5e-8 for the point mass), and that difference varies with the
-    state by ~4e-4 per unit, which moves the finite-difference Jacobian's entries and the smaller
-    multipliers by up to ~4e-4; the leading one, which sets the decay, agrees to ~1e-5.
+    Tolerances (``python scripts/check_bodies.py restart``): a map restarted at the section (the
+    body model rebuilds z, zdot and the soft leg constraint's state from the section coordinates)
+    differs from the continuing run by 3.9e-7 at h = 0.01 (4.6e-8 for the point mass), and that
+    difference varies with the state, so the stride map's finite-difference Jacobian differs
+    from the step map's squared by up to 9.4e-4 in one entry; the multipliers move by about that
+    much (1e-3). The leading one, which sets the decay, agrees to ~1e-5 (bound 1e-4, relative).
     """
     from mjbridge.analysis.floquet import floquet
 
