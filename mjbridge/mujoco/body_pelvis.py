@@ -208,7 +208,7 @@ class PelvisRuntime(BodyRuntime):
         forward velocities; z and its rate follow from the leg length and zero leg rate."""
         cr = self.crowd
         m, d, c = cr.m, cr.d, cr.cmj
-        internal = getattr(cr, "loaded_internal", None)
+        internal = cr.loaded_internal
         xs, xsd = c.surface.state(d)
         # the state's centre of mass, as the engine put it (root at y - com_at_zero)
         com_t = np.array([d.qpos[c.root_qpos[j]] + c.com_at_zero[j] for j in range(cr.p)])

@@ -35,6 +35,7 @@ import numpy as np
 from mjbridge.analytic import hybrid as hy
 from mjbridge.analytic.setup import CrowdModel, CrowdState, setup
 from mjbridge.errors import MjbridgeError
+from mjbridge.mujoco import bodies
 from mjbridge.params import BipedParams, CrowdParams, Gains, RunParams, Scenario, SurfaceParams
 
 SHOOTING_TOL = 1e-9  # residual [sqrt(g l0), time units, l0]
@@ -112,15 +113,9 @@ def _open_loop(body: str, f: float, v: float, h: float) -> tuple[Scenario, Crowd
     return sc, model
 
 
-def _body(body: str):
-    from mjbridge.mujoco import bodies
-
-    return bodies.get(body)
-
-
 def _start(body: str, f: float, model: CrowdModel, z: np.ndarray) -> CrowdState:
     """Mid-stance start of the open-loop step for unknowns ``z`` (right-hip stance)."""
-    spec = _body(body)
+    spec = bodies.get(body)
     vmid, push = float(z[0]), float(z[1])
     model.gait[0, hy.G_VMID] = vmid
     model.gait[0, hy.G_YD_MEAS] = vmid
@@ -138,7 +133,7 @@ def _start(body: str, f: float, model: CrowdModel, z: np.ndarray) -> CrowdState:
 
 
 def _mirror(body: str) -> np.ndarray:
-    return np.asarray(_body(body).runtime.internal_mirror, dtype=float)
+    return np.asarray(bodies.get(body).runtime.internal_mirror, dtype=float)
 
 
 def step_map(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np.ndarray, float]:
@@ -158,7 +153,7 @@ def step_map(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np
     sc, model = _open_loop(body, f, v, h)
     z = np.asarray(z, dtype=float)
     state = _start(body, f, model, z)
-    sways = _body(body).sways
+    sways = bodies.get(body).sways
     out = run_to_section(sc, model, state, 1, plan_first=sways)
     nxt = z.copy()
     nxt[0] = out.y[6]
@@ -210,7 +205,7 @@ def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
     Raises:
         MjbridgeError: if Newton does not converge (no periodic open-loop gait nearby).
     """
-    spec = _body(body)
+    spec = bodies.get(body)
     _, model = _open_loop(body, f, v, h)
     g = model.gaits[0]
     names = tuple(spec.runtime.internal_names) if spec.sways else ()
@@ -255,7 +250,7 @@ def apply_nominal(scenario: Scenario, model: CrowdModel) -> None:
     measurement (``controller.measure_at = "midstance"``) is supported for shooting bodies, and
     for swaying bodies only the stance-foot lateral reference.
     """
-    body = _body(scenario.run.body)
+    body = bodies.get(scenario.run.body)
     if body.gait != "shooting" or getattr(model, "body_gait_applied", False):
         return
     if scenario.controller.measure_at != "midstance":
@@ -289,7 +284,7 @@ def initial_state(scenario: Scenario, model: CrowdModel, state: CrowdState) -> C
     half a step width to the right of its walking line; bipeds past mid-stance hold their nominal
     plan. ``apply_nominal`` must have run on ``model``.
     """
-    body = _body(scenario.run.body)
+    body = bodies.get(scenario.run.body)
     out = state.copy()
     k = len(body.runtime.internal_names)
     out.body = np.zeros((model.groups, k))
