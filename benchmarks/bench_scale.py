@@ -7,9 +7,10 @@
 Tables (markdown):
 
 1. ``engines``: the same bridge scenarios (N = 400, h = 0.01) side by side: the analytic
-   engine's fast path (compiled RK4), the plain ``solve_ivp`` baseline
-   (``benchmarks/scipy_baseline.py``), the raw ``mj_step`` cost of the compiled MuJoCo crowd
-   model (as many steps as the MuJoCo engine took) and the full MuJoCo engine.
+   engine's fast path (compiled RK4), ``solve_ivp`` (the analytic engine's scipy path,
+   :func:`mjbridge.analytic.accurate.simulate_accurate`, at the tolerances a user would pick,
+   rtol 1e-9, atol 1e-12), the raw ``mj_step`` cost of the compiled MuJoCo crowd model (as
+   many steps as the MuJoCo engine took) and the full MuJoCo engine.
 2. ``large-p``: the fast path against P for a long run (1500 time units), with its RK4 step
    count: cost per biped and time unit stays flat when event handling is O(1) per event.
 3. ``duration``: cost against simulated time (P = 8).
@@ -25,31 +26,28 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import sys
 import tempfile
 import time
 import tracemalloc
 from pathlib import Path
 
+import mujoco
 import numba
 import numpy as np
 import scipy
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mjbridge import Scenario
+from mjbridge.analytic.accurate import simulate_accurate
+from mjbridge.analytic.engine import simulate_fast
+from mjbridge.mujoco.engine import simulate as simulate_mujoco
 
-from scipy_baseline import simulate_scipy  # noqa: E402
 
-from mjbridge import Scenario  # noqa: E402
-from mjbridge.analytic.engine import simulate_fast  # noqa: E402
+def simulate_scipy(scenario: Scenario):
+    """The same hybrid system integrated by scipy's ``solve_ivp`` (DOP853) with its event
+    location, at rtol 1e-9, atol 1e-12: the baseline of a plain scipy implementation."""
+    return simulate_accurate(scenario, rtol=1e-9, atol=1e-12)
 
-try:
-    import mujoco
 
-    from mjbridge.mujoco.engine import simulate as simulate_mujoco
-
-    MUJOCO = None
-except ImportError as exc:  # the MuJoCo engine is not on this branch
-    MUJOCO = f"MuJoCo engine not available ({exc}): its columns are skipped"
 
 
 def machine() -> str:
@@ -62,7 +60,7 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    mj = mujoco.__version__ if MUJOCO is None else "n/a"
+    mj = mujoco.__version__
     return (f"{os.cpu_count()} CPUs ({cpu}); Python {platform.python_version()}, numpy "
             f"{np.__version__}, scipy {scipy.__version__}, numba {numba.__version__}, "
             f"mujoco {mj}")
@@ -101,8 +99,7 @@ def table_engines(ps, duration, baseline_max_p, mujoco_max_p) -> None:
     print("| P | footsteps | analytic fast [s] | scipy solve_ivp [s] | raw mj_step [s] "
           "| MuJoCo engine [s] | solve_ivp / analytic | MuJoCo engine / analytic |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
-    if MUJOCO is None:
-        simulate_mujoco(bridge(2, 2.0))  # warm the MuJoCo caches
+    simulate_mujoco(bridge(2, 2.0))  # warm the MuJoCo caches
     for p in ps:
         sc = bridge(p, duration)
         simulate_fast(sc.with_updates({"run.duration": 2.0}))
@@ -110,14 +107,12 @@ def table_engines(ps, duration, baseline_max_p, mujoco_max_p) -> None:
         tb = tm = traw = None
         if p <= baseline_max_p:
             tb, _, _ = timed(simulate_scipy, sc)
-        if MUJOCO is None and p <= mujoco_max_p:
+        if p <= mujoco_max_p:
             tm, _, res = timed(simulate_mujoco, sc)
             traw = raw_mj_step(sc, int(res.stats["mj_steps"]))
 
         print(f"| {p} | {len(a.footsteps)} | {ta:.3f} | {_f(tb)} | {_f(traw)} | {_f(tm)} | "
               f"{_ratio(tb, ta)} | {_ratio(tm, ta)} |")
-    if MUJOCO is not None:
-        print(f"\n{MUJOCO}")
     print(f"\n(— : not run; scipy above P = {baseline_max_p}, MuJoCo above P = {mujoco_max_p}.)")
 
 
