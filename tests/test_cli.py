@@ -1,8 +1,10 @@
 """The command line, as others script it."""
 
 import json
+import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -50,12 +52,15 @@ def test_treadmill_and_ground_and_human_summary(capsys):
 
 
 def test_floquet_and_presets(capsys):
+    # the rigid-ground multiplier at f = 0.6 of scripts/make_golden.py (tests/golden.json)
+    golden = json.loads((Path(__file__).parent / "golden.json").read_text())
+    mu = max(math.hypot(*z) for z in golden["floquet_ground"]["0.6"])
     assert main(["floquet", "--surface", "ground", "--step-frequency", "0.6", "--json"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert len(rep["multipliers"]) == 3 and rep["max_abs"] == pytest.approx(0.66012, abs=1e-5)
+    assert len(rep["multipliers"]) == 3 and rep["max_abs"] == pytest.approx(mu, abs=1e-5)
     assert main(["floquet", "--surface", "ground", "--step-frequency", "0.6", "--map", "stride",
                  "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["max_abs"] == pytest.approx(0.66012**2, abs=1e-5)
+    assert json.loads(capsys.readouterr().out)["max_abs"] == pytest.approx(mu**2, abs=1e-5)
     # the default preset `paper` is where the stride map gives the paper's 0.4634
     assert main(["floquet", "--surface", "ground", "--map", "stride", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["max_abs"] == pytest.approx(0.4634, abs=1e-4)

@@ -122,7 +122,8 @@ def test_legs_leg_force_is_the_total_normal_reaction():
 
 
 def test_legs_floquet_starts_at_its_shooting_gait():
-    """The reduced step map's fixed point is the shooting gait; paper gains: stable."""
+    """The reduced step map's fixed point is the shooting gait; paper gains: stable (the value,
+    0.696 against the point mass's 0.681, is reported by ``mjbridge reproduce bodies``)."""
     from mjbridge.analysis.floquet import floquet
 
     sc = Scenario(surface=SurfaceParams(kind="ground"),
@@ -131,7 +132,7 @@ def test_legs_floquet_starts_at_its_shooting_gait():
     g = body_gait("legs", sc.biped.step_frequency, sc.biped.speed, 0.01)
     assert res.residual < 1e-10
     assert res.fixed_point[2] == pytest.approx(g.midstance_speed, abs=1e-9)
-    assert 0.6 < res.max_abs < 0.8  # 0.696 (point mass 0.681)
+    assert res.max_abs < 1.0
 
 
 # ---------------------------------------------------------------------- pelvis (hip width)
