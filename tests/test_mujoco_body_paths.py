@@ -12,8 +12,6 @@ from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import jumps, native
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
 
-BOUND = native.bind() is not None
-
 
 def _scenario(body, duration=5.0):
     return Scenario(surface=SurfaceParams(kind="bridge"),
@@ -57,15 +55,13 @@ def test_point_mass_crowd_keeps_the_compiled_path(monkeypatch):
     crowd = _crowd(sc)
     assert crowd.before_step is None and crowd.extra_rows is None
     assert crowd.body_leg_force is None and crowd.body_heel_strike is None
-    if BOUND:
-        assert crowd.native is not None and crowd.jumps.native
+    assert crowd.native is not None and crowd.jumps.native, native.status().reason
     calls = _spy(monkeypatch)
     res = eng.simulate(sc)
     assert not res.falls and res.footsteps.shape[0] > 4
     assert calls["extra"] and all(e is None for e in calls["extra"])
-    if BOUND:
-        assert calls["loop"] > 0  # the quiet steps ran compiled
-        assert calls["body_state"] > 0  # and so did the samples
+    assert calls["loop"] > 0  # the quiet steps ran compiled
+    assert calls["body_state"] > 0  # and so did the samples
 
 
 def test_legs_crowd_takes_the_hook_aware_path(monkeypatch):
@@ -111,7 +107,6 @@ def test_legs_crowd_projection_zeroes_legs_and_pins_and_keeps_momentum():
     np.testing.assert_allclose(d.qvel, ref.qvel, rtol=1e-10, atol=1e-13)
 
 
-@pytest.mark.skipif(not BOUND, reason="libmujoco cannot be bound here")
 def test_legs_crowd_same_trajectory_with_and_without_native(monkeypatch):
     """Its events' compiled search is the Python one: the same trajectory to the last bit."""
     sc = _scenario("legs", duration=4.0)

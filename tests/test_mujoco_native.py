@@ -2,7 +2,8 @@
 
 Both make the same MuJoCo calls in the same order on the same data, so the trajectories must be
 identical to the last bit (no tolerance), on every surface, through falls and Poincare sections;
-where the library cannot be bound, or a per-step hook is set, the Python loop runs.
+where a per-step hook is set, the Python loop runs. The compiled path is a declared feature on
+every supported MuJoCo: these tests fail (they do not skip) where it cannot be bound.
 """
 
 from __future__ import annotations
@@ -19,7 +20,11 @@ from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import native
 from mjbridge.params import ControllerOptions, CrowdParams, RunParams, Scenario, SurfaceParams
 
-pytestmark = pytest.mark.skipif(native.bind() is None, reason="libmujoco cannot be bound here")
+
+
+def test_compiled_loop_is_active_on_this_mujoco():
+    st = native.status()
+    assert st.active, f"compiled step loop inactive on MuJoCo {mujoco.__version__}: {st.reason}"
 
 _FIELDS = ("t", "bridge_x", "bridge_v", "body", "foot", "planned", "footsteps", "end_time")
 
@@ -123,10 +128,12 @@ def test_struct_offsets_address_the_bindings_fields():
     assert ptr == d.efc_force.ctypes.data
 
 
-def test_unbound_library_falls_back_to_the_python_loop(monkeypatch):
+def test_unbound_library_warns_and_falls_back_to_the_python_loop(monkeypatch):
     monkeypatch.setattr(native, "_BOUND", [])
     monkeypatch.setattr(native, "_library_path", lambda: None)
-    assert native.bind() is None
+    with pytest.warns(RuntimeWarning, match=f"MuJoCo {mujoco.__version__}.*library was not found"):
+        assert native.bind() is None
+    assert not native.status().active
     sc = Scenario(surface=SurfaceParams(kind="bridge"),
                   crowd=CrowdParams(pedestrians=100, groups=2),
                   run=RunParams(duration=4.0, timestep=0.01))

@@ -9,17 +9,24 @@ the scanner, a sample time) or the stop time is reached; the Python loop of
 :meth:`mjbridge.mujoco.engine._Runner.advance` does exactly the same, call by call, so both give
 the same trajectory to the last bit.
 
-What the loop needs from MuJoCo's structs is found at run time and checked (:func:`bind`):
+What the loop needs from MuJoCo is taken from what MuJoCo publishes and checked (:func:`bind`):
 
 * the shared library the bindings loaded (``libmujoco.so.*``, found in this process's memory map
-  or next to the ``mujoco`` package) and its functions' addresses, through :mod:`ctypes`;
+  or beside the ``mujoco`` package) and its functions' addresses, through :mod:`ctypes`; each
+  function's C declaration (``mujoco.introspect.functions``, generated from the headers shipped
+  in the wheel) must be the one its compiled call is written for (:data:`DECLARATIONS`);
 * the byte offsets of ``mjData.time``, ``mjData.efc_force`` (the constraint arrays live on
-  MuJoCo's arena and move between steps) and ``mjModel.opt.timestep`` inside the structs
-  (``_address`` of the bindings' objects), found by writing marker values through the bindings
-  and looking for them in the struct's memory.
+  MuJoCo's arena and move between steps) and ``mjModel.opt.timestep``, laid out by the C rules
+  from the struct declarations (``mujoco.introspect.structs``, :func:`offset_of`) and checked
+  through the bindings on a small model: every allocated array of ``mjData`` up to
+  ``efc_force`` and every size of ``mjModel`` before ``opt`` is where the layout puts it, and
+  ``time`` and ``timestep`` read back what the bindings write.
 
-Anything missing or inconsistent makes :func:`bind` return None and the engine keeps its Python
-loop. ``MJBRIDGE_NATIVE=0`` in the environment turns the compiled loop off.
+The array fields the loop reads (``qpos``, ``qvel``, ``cvel`` ...) are the bindings' numpy views,
+whose addresses are fixed for an ``MjData``'s lifetime. Where anything is missing or
+inconsistent, :func:`bind` returns None and warns once, naming the MuJoCo version and the reason
+(:func:`status`; ``mjbridge info``); the engine then runs its Python loop, and the tests of the
+compiled path fail. ``MJBRIDGE_NATIVE=0`` in the environment turns the compiled loop off.
 
 MuJoCo errors raised inside ``mj_step`` (``mju_error``) cannot unwind through compiled code; the
 engine's models do not raise them in normal operation (warnings only set ``mjData.warning``).
@@ -31,6 +38,7 @@ import ctypes
 import glob
 import math
 import os
+import warnings
 from dataclasses import dataclass
 
 import mujoco
@@ -337,16 +345,218 @@ class Library:
         fns: (NFNS,) function addresses.
         off_time, off_efc_force, off_timestep: byte offsets of ``mjData.time``,
             ``mjData.efc_force`` and ``mjModel.opt.timestep``.
+        path: the shared library.
     """
 
     fns: np.ndarray
     off_time: int
     off_efc_force: int
     off_timestep: int
+    path: str
+
+
+@dataclass(frozen=True)
+class Status:
+    """Whether the compiled loop is active on the installed MuJoCo, and if not, why.
+
+    Attributes:
+        active: :func:`bind` found and checked everything the compiled calls need.
+        reason: why not (empty when active).
+        library: the shared library bound (empty when not active).
+    """
+
+    active: bool
+    reason: str = ""
+    library: str = ""
+
+
+# The C declarations the compiled calls are written for (:func:`call_md`, :func:`_call_state`,
+# :func:`call_solvem`, :func:`call_integratepos`), as return and parameter ABI classes; bind()
+# checks them against the declarations MuJoCo publishes (``mujoco.introspect.functions``).
+_MD = ("void", "ptr", "ptr")
+_STATE = ("void", "ptr", "ptr", "ptr", "i32")
+DECLARATIONS = {"mj_step": _MD, "mj_getState": _STATE, "mj_kinematics": _MD, "mj_comPos": _MD,
+                "mj_comVel": _MD, "mj_forward": _MD,
+                "mj_solveM": ("void", "ptr", "ptr", "ptr", "ptr", "i32"),
+                "mj_integratePos": ("void", "ptr", "ptr", "ptr", "f64"), "mj_setState": _STATE,
+                "mj_fwdPosition": _MD, "mj_subtreeVel": _MD}
+assert tuple(DECLARATIONS) == FUNCTIONS
+
+# C scalar types of MuJoCo's headers (mjtype.h) as ctypes and as ABI classes.
+_SCALARS = {"mjtNum": ctypes.c_double, "double": ctypes.c_double, "float": ctypes.c_float,
+            "int": ctypes.c_int, "unsigned int": ctypes.c_uint, "mjtByte": ctypes.c_ubyte,
+            "mjtBool": ctypes.c_bool, "char": ctypes.c_char, "unsigned char": ctypes.c_ubyte,
+            "size_t": ctypes.c_size_t, "uintptr_t": ctypes.c_size_t, "mjtSize": ctypes.c_int64,
+            "int64_t": ctypes.c_int64, "uint64_t": ctypes.c_uint64}
+_ABI = {"void": "void", "mjtNum": "f64", "double": "f64", "int": "i32", "unsigned int": "i32"}
+
+
+def _abi(t) -> str:
+    """ABI class of an introspected C type: ``ptr``, ``i32``, ``f64``, ``void`` or its name."""
+    from mujoco.introspect import ast_nodes
+
+    if isinstance(t, ast_nodes.PointerType):
+        return "ptr"
+    return _ABI.get(getattr(t, "name", ""), str(t))
+
+
+def _check_declarations() -> None:
+    """Each function's published declaration against the one its compiled call is written for."""
+    from mujoco.introspect import functions
+
+    for name, expected in DECLARATIONS.items():
+        decl = functions.FUNCTIONS.get(name)
+        if decl is None:
+            raise LookupError(f"{name} is not declared in mujoco.introspect")
+        found = (_abi(decl.return_type), *(_abi(p.type) for p in decl.parameters))
+        if found != expected:
+            raise LookupError(f"{name} is declared as {decl}, the compiled call expects "
+                              f"{expected}")
+
+
+def _ctype(t):
+    """The ctypes type of an introspected C type (struct fields of MuJoCo's headers)."""
+    from mujoco.introspect import ast_nodes, enums, structs
+
+    if isinstance(t, ast_nodes.PointerType):
+        return ctypes.c_void_p
+    if isinstance(t, ast_nodes.ArrayType):
+        c = _ctype(t.inner_type)
+        for n in reversed(t.extents):
+            c = c * int(n)
+        return c
+    if isinstance(t, ast_nodes.AnonymousStructDecl):  # (and AnonymousUnionDecl)
+        base = ctypes.Union if isinstance(t, ast_nodes.AnonymousUnionDecl) else ctypes.Structure
+        return _layout(t.fields, None, base)
+    if isinstance(t, ast_nodes.ValueType):
+        if t.name in _SCALARS:
+            return _SCALARS[t.name]
+        if t.name in enums.ENUMS:
+            return ctypes.c_int
+        if t.name in structs.STRUCTS:
+            return _layout(structs.STRUCTS[t.name].fields, None, ctypes.Structure)
+    raise LookupError(f"C type {t} has no known layout")
+
+
+def _layout(fields, upto: str | None, base=ctypes.Structure):
+    """A ctypes struct of the introspected ``fields`` (through ``upto`` only, if given)."""
+    from mujoco.introspect import ast_nodes
+
+    members, anonymous = [], []
+    for k, f in enumerate(fields):
+        if isinstance(f, ast_nodes.AnonymousStructDecl):  # an unnamed union / struct member
+            name = f"_anonymous{k}"
+            members.append((name, _ctype(f)))
+            anonymous.append(name)
+        else:
+            members.append((f.name, _ctype(f.type)))
+        if upto is not None and members[-1][0] == upto:
+            break
+    else:
+        if upto is not None:
+            raise LookupError(f"no field {upto}")
+    return type("Layout", (base,), {"_anonymous_": anonymous, "_fields_": members})
+
+
+def offset_of(struct: str, field: str) -> int:
+    """Byte offset of ``field`` in MuJoCo's C struct ``struct`` (``"mjData"``), laid out from
+    the declarations MuJoCo publishes (``mujoco.introspect.structs``) by the C rules (ctypes)."""
+    from mujoco.introspect import structs
+
+    decl = structs.STRUCTS.get(struct)
+    if decl is None:
+        raise LookupError(f"{struct} is not declared in mujoco.introspect")
+    return getattr(_layout(decl.fields, field), field).offset
+
+
+def _check_pointers(obj, struct: str, upto: str) -> int:
+    """Every array field of ``struct`` through ``upto`` that the bindings expose: the pointer
+    at its computed offset is the bindings' array (where it is not NULL: arrays a model does
+    not use are not allocated). Returns the number of fields checked."""
+    from mujoco.introspect import ast_nodes, structs
+
+    layout = _layout(structs.STRUCTS[struct].fields, upto)
+    checked = 0
+    for name, _ in layout._fields_:
+        a = getattr(obj, name, None)
+        if not isinstance(a, np.ndarray) or a.size == 0:
+            continue
+        field = next(f for f in structs.STRUCTS[struct].fields if getattr(f, "name", "") == name)
+        if not isinstance(field.type, ast_nodes.PointerType):
+            continue
+        at = ctypes.c_void_p.from_address(obj._address + getattr(layout, name).offset).value
+        if at is None:
+            continue
+        if at != a.ctypes.data:
+            raise LookupError(f"{struct}.{name} is not at its declared offset")
+        checked += 1
+    return checked
+
+
+def _check_sizes(model) -> int:
+    """The integer fields of ``mjModel`` before ``opt`` (its sizes) read at their computed
+    offsets against the bindings' values; returns the number of fields checked."""
+    from mujoco.introspect import structs
+
+    layout = _layout(structs.STRUCTS["mjModel"].fields, "opt")
+    checked = 0
+    for name, ctype in layout._fields_[:-1]:
+        value = getattr(model, name, None)
+        if isinstance(value, int) and ctype in (ctypes.c_int, ctypes.c_int64):
+            at = ctype.from_address(model._address + getattr(layout, name).offset).value
+            if at != value:
+                raise LookupError(f"mjModel.{name} is not at its declared offset")
+            checked += 1
+    return checked
+
+
+def _check_double(address: int, setter, probes=(1234.5678125, -9876.0390625)) -> None:
+    for v in probes:
+        setter(v)
+        if ctypes.c_double.from_address(address).value != v:
+            raise LookupError("a double field is not at its declared offset")
+
+
+def _offsets() -> tuple[int, int, int]:
+    """Byte offsets of ``mjData.time``, ``mjData.efc_force`` and ``mjModel.opt.timestep``,
+    from the published declarations, checked on a small model through the bindings: the
+    arrays' pointers (``qpos`` ... ``efc_force``) and the doubles written through them."""
+    from mujoco.introspect import structs
+
+    off_time = offset_of("mjData", "time")
+    off_efc_force = offset_of("mjData", "efc_force")
+    off_timestep = offset_of("mjModel", "opt") + offset_of("mjOption", "timestep")
+    if structs.STRUCTS["mjOption"].fields[0].name != "timestep":
+        raise LookupError("mjOption does not start with timestep")
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><joint name='j' type='slide'/><geom size='.1' mass='1'/>"
+        "</body></worldbody><equality><joint joint1='j'/></equality></mujoco>")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    if data.nefc < 1:
+        raise LookupError("no constraint rows to check efc_force by")
+    if _check_pointers(data, "mjData", "efc_force") < 10 or _check_sizes(model) < 10:
+        raise LookupError("too few mjData arrays or mjModel sizes to check the layouts by")
+    at = ctypes.c_void_p.from_address(data._address + off_efc_force).value
+    if at != data.efc_force.ctypes.data:
+        raise LookupError("mjData.efc_force is not at its declared offset")
+    ts0, t0 = model.opt.timestep, data.time
+
+    def set_time(v):
+        data.time = v
+
+    def set_timestep(v):
+        model.opt.timestep = v
+
+    _check_double(data._address + off_time, set_time)
+    _check_double(model._address + off_timestep, set_timestep)
+    data.time, model.opt.timestep = t0, ts0
+    return off_time, off_efc_force, off_timestep
 
 
 def _library_path() -> str | None:
-    """Path of the ``libmujoco`` the bindings loaded (memory map first, then the package)."""
+    """Path of the ``libmujoco`` the bindings loaded (this process's memory map first, then
+    the file beside the ``mujoco`` package), so that its globals (callbacks) are theirs."""
     try:
         with open("/proc/self/maps") as f:
             for line in f:
@@ -356,104 +566,54 @@ def _library_path() -> str | None:
     except OSError:
         pass
     here = os.path.dirname(mujoco.__file__)
-    for pattern in ("libmujoco.so*", "libmujoco*.dylib"):
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
         found = sorted(glob.glob(os.path.join(here, pattern)))
         if found:
             return found[0]
     return None
 
 
-_PAGE = 4096
-_MAX_STRUCT = 1 << 24  # bytes: no MuJoCo struct is larger
-
-
-def _read_until(base: int, value: bytes) -> bytes:
-    """The struct's bytes from ``base`` through the first 8-aligned field holding ``value``.
-
-    Read page by page, so that nothing past the page holding that field (a field of the struct,
-    hence mapped memory) is read.
-    """
-    raw = b""
-    end = (base // _PAGE + 1) * _PAGE
-    while end - base <= _MAX_STRUCT:
-        raw += ctypes.string_at(base + len(raw), end - base - len(raw))
-        if _find(raw, value):
-            return raw
-        end += _PAGE
-    raise LookupError("field not found")
-
-
-def _find(raw: bytes, value: bytes) -> list[int]:
-    """Offsets (8-byte aligned) in ``raw`` holding the 8 bytes ``value``."""
-    return [o for o in range(0, len(raw) - 7, 8) if raw[o:o + 8] == value]
-
-
-def _offset_of_double(base: int, limit: bytes, setter,
-                      probes=(1234.5678125, -9876.0390625)) -> int:
-    """Offset of a double field before the pointer ``limit``: the one holding each probe."""
-    found = None
-    for v in probes:
-        setter(v)
-        raw = _read_until(base, limit)
-        hits = set(_find(raw, np.float64(v).tobytes()))
-        found = hits if found is None else found & hits
-    if found is None or len(found) != 1:
-        raise LookupError("field not found uniquely")
-    return found.pop()
-
-
-def _probe_offsets() -> tuple[int, int, int]:
-    """Byte offsets of ``mjData.time``, ``mjData.efc_force`` and ``mjModel.opt.timestep``."""
-    model = mujoco.MjModel.from_xml_string(
-        "<mujoco><worldbody><body><joint name='j' type='slide'/><geom size='.1' mass='1'/>"
-        "</body></worldbody><equality><joint joint1='j'/></equality></mujoco>")
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    ts0, t0 = model.opt.timestep, data.time
-
-    def set_time(v):
-        data.time = v
-
-    def set_timestep(v):
-        model.opt.timestep = v
-
-    # time and opt.timestep come before the array pointers qpos (mjData) and qpos0 (mjModel).
-    off_time = _offset_of_double(data._address, _ptr(data.qpos), set_time)
-    off_timestep = _offset_of_double(model._address, _ptr(model.qpos0), set_timestep)
-    data.time, model.opt.timestep = t0, ts0
-    if data.nefc < 1:
-        raise LookupError("no constraint rows to find efc_force by")
-    value = _ptr(data.efc_force)
-    hits = _find(_read_until(data._address, value), value)
-    if len(hits) != 1:
-        raise LookupError("efc_force not found uniquely")
-    return off_time, hits[0], off_timestep
-
-
-def _ptr(a: np.ndarray) -> bytes:
-    return np.int64(a.ctypes.data).tobytes()
-
-
 _BOUND: list = []
 
 
+def _bind() -> tuple[Library | None, str]:
+    if os.environ.get("MJBRIDGE_NATIVE", "1") == "0":
+        return None, "turned off by MJBRIDGE_NATIVE=0"
+    try:
+        path = _library_path()
+        if path is None:
+            return None, "the MuJoCo shared library was not found"
+        _check_declarations()
+        cdll = ctypes.CDLL(path)
+        fns = np.array([ctypes.cast(getattr(cdll, n), ctypes.c_void_p).value for n in FUNCTIONS],
+                       dtype=np.int64)
+        return Library(fns, *_offsets(), path), ""
+    except (ImportError, OSError, AttributeError, LookupError, TypeError, ValueError) as e:
+        return None, f"{type(e).__name__}: {e}"
+
+
 def bind() -> Library | None:
-    """The library and offsets (cached), or None where they cannot be found and checked."""
-    if _BOUND:
-        return _BOUND[0]
-    lib = None
-    if os.environ.get("MJBRIDGE_NATIVE", "1") != "0":
-        try:
-            path = _library_path()
-            if path is not None:
-                cdll = ctypes.CDLL(path)
-                fns = np.array([ctypes.cast(getattr(cdll, n), ctypes.c_void_p).value
-                                for n in FUNCTIONS], dtype=np.int64)
-                lib = Library(fns, *_probe_offsets())
-        except (OSError, AttributeError, LookupError, TypeError, ValueError):
-            lib = None
-    _BOUND.append(lib)
-    return lib
+    """The library and offsets (cached), or None where they cannot be found and checked.
+
+    Where they cannot, this warns once (naming the MuJoCo version and the reason): the engine
+    then runs its Python step loop, with the same results, slower.
+    """
+    if not _BOUND:
+        lib, reason = _bind()
+        _BOUND.append((lib, reason))
+        if lib is None and not reason.startswith("turned off"):
+            warnings.warn(f"mjbridge: the MuJoCo engine's compiled step loop is inactive on "
+                          f"MuJoCo {mujoco.__version__} ({reason}); running its Python step "
+                          "loop (same results, slower)", RuntimeWarning, stacklevel=2)
+    return _BOUND[0][0]
+
+
+def status() -> Status:
+    """Whether the compiled loop is active here (:func:`bind`), and why not."""
+    lib = bind()
+    if lib is None:
+        return Status(False, _BOUND[0][1])
+    return Status(True, library=lib.path)
 
 
 class Loop:
