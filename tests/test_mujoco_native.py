@@ -21,7 +21,6 @@ from mjbridge.mujoco import native
 from mjbridge.params import ControllerOptions, CrowdParams, RunParams, Scenario, SurfaceParams
 
 
-
 def test_compiled_loop_is_active_on_this_mujoco():
     st = native.status()
     assert st.active, f"compiled step loop inactive on MuJoCo {mujoco.__version__}: {st.reason}"
