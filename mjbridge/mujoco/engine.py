@@ -14,7 +14,7 @@ MuJoCo integrates the stance flow (RK4, the legs held by tendon equalities, see
   the guard's cubic Hermite interpolant between the step ends, MuJoCo re-steps that fraction of
   the step from the saved state, and Newton steps on the re-stepped guard and rate land within
   1e-12 time units after the crossing (bisection inside the bracket as a safeguard, an Illinois
-  search for guards without a rate). A last correction of at most ``FINISH_SPAN`` is a
+  search for the leg-tension guard, which has no rate). A last correction of at most ``FINISH_SPAN`` is a
   second-order Taylor step of the re-stepped state (:meth:`_Crowd.taylor`) rather than another
   re-step, so an event typically costs one re-step. The run then continues from the event
   state, so every discrete change happens on a MuJoCo state;
@@ -91,22 +91,26 @@ from mjbridge.mujoco import jumps, native
 from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco import shooting as _shooting
 from mjbridge.mujoco.build import LEG_DAMPRATIO, LEG_IMPEDANCE, CrowdMj, build, leg_solref
+from mjbridge.mujoco.kernels import (
+    DIRECTION,
+    GK_DURATION,
+    GK_FORWARD,
+    GK_GEOM,
+    GK_HEIGHT,
+    GK_MID,
+    GK_SECTION,
+    GK_TENSION,
+)
 from mjbridge.params import Scenario
 from mjbridge.result import Fall, Result
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
-# Guard kinds (what an event's guard measures) and their event kinds (fast.EV_*: lower wins a tie).
-GK_MID, GK_GEOM, GK_FORWARD, GK_DURATION, GK_HEIGHT, GK_TENSION, GK_SECTION = range(7)
+# Each guard kind's event kind (fast.EV_*: lower wins a tie); the kinds, their directions and the
+# crossing rule are the kernels' (kn.GK_*, kn.DIRECTION, kn.crossed).
 _EVENT_OF = {GK_MID: fast.EV_MID, GK_GEOM: fast.EV_HEEL, GK_FORWARD: fast.EV_HEEL,
              GK_DURATION: fast.EV_HEEL, GK_HEIGHT: fast.EV_FALL_HEIGHT,
              GK_TENSION: fast.EV_FALL_TENSION, GK_SECTION: fast.EV_SECTION}
-# +1: the event is the guard rising through zero; -1: falling.
-_DIRECTION = {GK_MID: 1.0, GK_GEOM: -1.0, GK_FORWARD: 1.0, GK_DURATION: 1.0, GK_HEIGHT: -1.0,
-              GK_TENSION: -1.0, GK_SECTION: 1.0}
-assert (kn.GK_MID, kn.GK_GEOM, kn.GK_FORWARD, kn.GK_DURATION, kn.GK_HEIGHT, kn.GK_SECTION) == (
-    GK_MID, GK_GEOM, GK_FORWARD, GK_DURATION, GK_HEIGHT, GK_SECTION)
-_SIGN_OF_KIND = np.array([_DIRECTION[k] for k in range(7)])
 _END_GUARD = {hy.END_LEG_LENGTH: GK_GEOM, hy.END_DURATION: GK_DURATION,
               hy.END_FORWARD: GK_FORWARD}
 
@@ -343,61 +347,16 @@ class _Crowd:
             return np.full(self.p, self.end_guard)
         return np.where(self.armed == 1, self.end_guard, GK_MID)
 
-    def guards(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step-event and height guards of every biped at the current positions.
-
-        Args:
-            kinds: (P,) step guard kinds (from :meth:`step_guard_kinds`).
-
-        Returns:
-            ``(step, height)``: (P,) values of each biped's step guard (units of its kind) and of
-            its height guard, ``com z - FALL_HEIGHT_LEVEL`` [l0].
-        """
-        m, d, c = self.m, self.d, self.cmj
-        mujoco.mj_kinematics(m, d)
-        com = c.com_weight @ d.xipos
-        rel = com[:, 1] - self.foot[:, 1]
-        step = rel.copy()
-        if self.end_guard == GK_GEOM:
-            hip = d.site_xpos[c.reach_site]
-            xs = d.qpos[c.surface.qpos] if c.surface.qpos >= 0 else 0.0
-            dx = hip[:, 0] - self.plan[:, 0] - xs
-            dy = hip[:, 1] - self.plan[:, 1]
-            end = dx * dx + dy * dy + hip[:, 2] * hip[:, 2] - 1.0
-        elif self.end_guard == GK_FORWARD:
-            end = rel - self._forward_target()
-        else:
-            end = d.time - (self.t_hs + self.step_time)
-        mask = kinds != GK_MID
-        step[mask] = end[mask]
-        return step, com[:, 2] - hy.FALL_HEIGHT_LEVEL
-
     def _forward_target(self) -> np.ndarray:
         if self.measure_mid:
             return 0.5 * (self.plan[:, 1] - self.foot[:, 1])
         return self.gait[:, hy.G_END_TARGET]
 
-    def guard(self, kind: int, j: int) -> float:
-        """One guard of biped ``j`` at the current state (kinematics or forward run here)."""
-        m, d, c = self.m, self.d, self.cmj
-        if kind == GK_DURATION:
-            return d.time - (self.t_hs[j] + self.step_time[j])
-        if kind == GK_TENSION:
-            mujoco.mj_forward(m, d)
-            return float(self.leg_force()[j] / self.weight[j])
-        mujoco.mj_kinematics(m, d)
-        com = c.com_weight[j] @ d.xipos
-        if kind in (GK_MID, GK_SECTION):
-            return float(com[1] - self.foot[j, 1])
-        if kind == GK_HEIGHT:
-            return float(com[2] - hy.FALL_HEIGHT_LEVEL)
-        if kind == GK_FORWARD:
-            return float(com[1] - self.foot[j, 1] - self._forward_target()[j])
-        hip = d.site_xpos[c.reach_site[j]]
-        xs, _ = c.surface.state(d)
-        dx = hip[0] - self.plan[j, 0] - xs
-        dy = hip[1] - self.plan[j, 1]
-        return float(dx * dx + dy * dy + hip[2] * hip[2] - 1.0)
+    def tension(self, j: int) -> float:
+        """Biped ``j``'s leg force per unit body weight now (``mj_forward`` run here): the
+        leg-tension guard, the one guard without a known rate."""
+        mujoco.mj_forward(self.m, self.d)
+        return float(self.leg_force()[j] / self.weight[j])
 
     # ------------------------------------------------------------------ stepping
     def step_from(self, state0: np.ndarray, t0: float, dt: float) -> None:
@@ -419,7 +378,7 @@ class _Crowd:
         rates), error O(hs^4) (~1e-10 time units at h = 0.01); :func:`.kernels.predict_crossing`.
         0 where no rates are known (a leg-tension fall: it is always located).
         """
-        sign = 0.0 if kind == GK_DURATION else _DIRECTION[kind]
+        sign = 0.0 if kind == GK_DURATION else DIRECTION[kind]
         return kn.predict_crossing(sign, hs, g0, r0, g1, r1)
 
     def probe(self, kind: int, j: int) -> tuple[float, float]:
@@ -452,27 +411,26 @@ class _Crowd:
             self.counts["event_resteps"] += 1
             return s
         if kind == GK_TENSION:
-            return self.locate_bracket(kind, j, t0, hs, g0, g1)
-        sign = _DIRECTION[kind]
+            return self.locate_bracket(j, t0, hs, g0, g1)
+        sign = DIRECTION[kind]
         if self.native is not None and not self.m.na and self.scan is self.native.scan:
             # the same search, compiled (native.locate)
             slot = (kn.S_HEIGHT1 if kind == GK_HEIGHT
                     else kn.S_SEC1 if kind == GK_SECTION else kn.S_STEP1)
-            s, resteps = self.native.locate(sign, kind == GK_MID, slot, j, t0, hs, s_pred,
-                                            EVENT_TIME_TOL, MAX_LOCATE_ITERATIONS, FINISH_SPAN)
+            s, resteps = self.native.locate(kind, slot, j, t0, hs, s_pred, EVENT_TIME_TOL,
+                                            MAX_LOCATE_ITERATIONS, FINISH_SPAN)
             self.counts["event_resteps"] += resteps
             return s
         tol, aim, s = kn.locate_start(s_pred, EVENT_TIME_TOL, hs)
         a, b = 0.0, 1.0  # not crossed at a, crossed at b
         at = 1.0
-        is_mid = kind == GK_MID
         for _ in range(MAX_LOCATE_ITERATIONS):
             self.step_from(self.state0, t0, s * hs)
             self.counts["event_resteps"] += 1
             at = s
             g, rate = self.probe(kind, j)
             code, a, b, s_new = kn.locate_update(sign * g, sign * rate * hs, s, a, b, tol, aim,
-                                                 hs, FINISH_SPAN, is_mid)
+                                                 hs, FINISH_SPAN, kind)
             if code == kn.LOC_DONE:
                 break
             if code == kn.LOC_FINISH:
@@ -508,13 +466,11 @@ class _Crowd:
         d.time = t
         self.cmj.surface.enforce(d)
 
-    def locate_bracket(self, kind: int, j: int, t0: float, hs: float, g0: float,
-                       g1: float) -> float:
-        """:meth:`locate` by an Illinois (modified regula falsi) search on guard values alone.
-
-        Brackets the crossing to ``EVENT_TIME_TOL``; used for guards without a known rate.
-        """
-        sign = _DIRECTION[kind]
+    def locate_bracket(self, j: int, t0: float, hs: float, g0: float, g1: float) -> float:
+        """:meth:`locate` for biped ``j``'s leg-tension guard (:meth:`tension`, no rate known), by
+        an Illinois (modified regula falsi) search on its values, bracketed to
+        ``EVENT_TIME_TOL``."""
+        sign = DIRECTION[GK_TENSION]
         a, fa = 0.0, sign * g0  # fa < 0: not crossed
         b, fb = 1.0, sign * g1  # fb >= 0: crossed
         at = 1.0
@@ -528,8 +484,8 @@ class _Crowd:
             self.step_from(self.state0, t0, s * hs)
             self.counts["event_resteps"] += 1
             at = s
-            fs = sign * self.guard(kind, j)
-            if fs >= 0.0 and not (kind == GK_MID and fs == 0.0):
+            fs = sign * self.tension(j)
+            if kn.past(GK_TENSION, fs):
                 b, fb = s, fs
                 if side == 1:
                     fa *= 0.5
@@ -716,8 +672,7 @@ class _Runner:
         for _ in range(4 * c.p + 4):
             c.compensate()
             mujoco.mj_forward(c.m, d)
-            code, n = kn.immediate_check(c.scan.gv, c.scan.kinds, _SIGN_OF_KIND, c.leg_force(),
-                                         c.weight, due)
+            code, n = kn.immediate_check(c.scan.gv, c.scan.kinds, c.leg_force(), c.weight, due)
             if code == 1:
                 self.fall = Fall(n, float(d.time), hy.FALL_REASONS[hy.FALL_HEIGHT])
                 return True

@@ -31,9 +31,11 @@ from numba.extending import intrinsic
 
 _jit = numba.njit(cache=True, fastmath=False)
 
-# Guard kinds (the engine's GK_* constants; repeated here so this module imports nothing).
-GK_MID, GK_GEOM, GK_FORWARD, GK_DURATION = 0, 1, 2, 3
-GK_HEIGHT, GK_SECTION = 4, 6
+# Guard kinds (what an event's guard measures): mid-stance, the step ends (geometric, duration,
+# forward position), falls (height, leg tension) and the Poincare section.
+GK_MID, GK_GEOM, GK_FORWARD, GK_DURATION, GK_HEIGHT, GK_TENSION, GK_SECTION = range(7)
+# Each kind's direction: +1 where its event is the guard rising through zero, -1 falling.
+DIRECTION = np.array([1.0, -1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
 CNSTR_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 
 # scan modes
@@ -52,6 +54,29 @@ S_STEP0, S_STEP1, S_HEIGHT0, S_HEIGHT1, S_SEC0, S_SEC1 = range(6)
 FP_TIME, FP_XS, FP_XSD, FP_HEIGHT_LEVEL, FP_TENSION_SCREEN, FP_STALL, FP_EQ_SCALE = range(7)
 FP_HAS_PREV, FP_SECTION = 7, 8
 NFP = 9
+
+
+@_jit
+def past(kind, f):
+    """Whether a guard of ``kind``, signed by its direction (``f = DIRECTION[kind] * g``), is past
+    its crossing: ``f >= 0``, except a mid-stance guard at exactly 0, which has not crossed."""
+    return f > 0.0 if kind == GK_MID else f >= 0.0
+
+
+@_jit
+def crossed(kind, g0, g1):
+    """Whether the guard of ``kind`` fires over a step on which it went from g0 to g1.
+
+    The one crossing rule of the engine: the guard is past its crossing at the step's end
+    (:func:`past`) and, for the guards that fire on a crossing (mid-stance, the section), was not
+    at its start; the step-end and fall guards fire whenever they are past.
+    """
+    sign = DIRECTION[kind]
+    if not past(kind, sign * g1):
+        return False
+    if kind == GK_MID or kind == GK_SECTION:
+        return not past(kind, sign * g0)
+    return True
 
 
 @_jit
@@ -201,19 +226,12 @@ def _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, 
     hits = 0
     if mode == MODE_STEP:
         for j in range(p):
-            g0, g1 = gv[S_STEP0, j, 0], gv[S_STEP1, j, 0]
-            kind = kinds[j]
-            if kind == GK_MID:
-                crossed = g0 <= 0.0 and g1 > 0.0
-            elif kind == GK_FORWARD or kind == GK_DURATION:
-                crossed = g1 >= 0.0
-            else:
-                crossed = g1 <= 0.0
-            if crossed or gv[S_HEIGHT1, j, 0] <= 0.0:
+            if (crossed(kinds[j], gv[S_STEP0, j, 0], gv[S_STEP1, j, 0])
+                    or crossed(GK_HEIGHT, gv[S_HEIGHT0, j, 0], gv[S_HEIGHT1, j, 0])):
                 hits |= HIT_GUARD
             if efc_force[leg_eq[j]] < fp[FP_TENSION_SCREEN] * weight[j]:
                 hits |= HIT_LOW_FORCE
-        if fp[FP_SECTION] != 0.0 and gv[S_SEC0, 0, 0] < 0.0 <= gv[S_SEC1, 0, 0]:
+        if fp[FP_SECTION] != 0.0 and crossed(GK_SECTION, gv[S_SEC0, 0, 0], gv[S_SEC1, 0, 0]):
             hits |= HIT_GUARD
         if hits != 0:
             return hits
@@ -264,12 +282,12 @@ def locate_start(s_pred, time_tol, hs):
 
 
 @_jit
-def locate_update(f, fd, s, a, b, tol, aim, hs, finish_span, is_mid):
+def locate_update(f, fd, s, a, b, tol, aim, hs, finish_span, kind):
     """One iteration of the event search on the state re-stepped to the fraction ``s``.
 
     The one search of both run loops (``engine._Crowd.locate`` in Python, ``native.locate``
-    compiled). ``f``, ``fd``: the signed guard (>= 0: crossed; a mid-stance guard at exactly 0
-    has not) and its rate per step fraction; ``[a, b]``: not crossed at a, crossed at b.
+    compiled). ``f``, ``fd``: the guard of ``kind`` signed by its direction (:func:`past`) and
+    its rate per step fraction; ``[a, b]``: not crossed at a, crossed at b.
 
     Returns:
         ``(code, a, b, s_next)``: ``LOC_DONE`` (the event is at b, within the tolerance),
@@ -277,7 +295,7 @@ def locate_update(f, fd, s, a, b, tol, aim, hs, finish_span, is_mid):
         or ``LOC_FINISH`` (the Newton step is within ``finish_span``: finish by a Taylor step to
         ``s_next`` and accept it if :func:`finish_accepted`).
     """
-    if f >= 0.0 and not (is_mid and f == 0.0):
+    if past(kind, f):
         b = s
         if f <= 1e-15 or (fd > 0.0 and f <= fd * tol):
             return LOC_DONE, a, b, s
@@ -549,22 +567,16 @@ def guard_candidates(gv, kinds, section, out):
     for j in range(kinds.shape[0]):
         kind = kinds[j]
         g0, g1 = gv[S_STEP0, j, 0], gv[S_STEP1, j, 0]
-        if kind == GK_MID:
-            crossed = g0 <= 0.0 < g1
-        elif kind == GK_GEOM:
-            crossed = g1 <= 0.0
-        else:
-            crossed = g1 >= 0.0
-        if crossed:
+        if crossed(kind, g0, g1):
             out[n, 0], out[n, 1], out[n, 2], out[n, 3] = kind, j, g0, gv[S_STEP0, j, 1]
             out[n, 4], out[n, 5] = g1, gv[S_STEP1, j, 1]
             n += 1
-        if gv[S_HEIGHT1, j, 0] <= 0.0:
+        if crossed(GK_HEIGHT, gv[S_HEIGHT0, j, 0], gv[S_HEIGHT1, j, 0]):
             out[n, 0], out[n, 1], out[n, 2], out[n, 3] = GK_HEIGHT, j, gv[S_HEIGHT0, j, 0], \
                 gv[S_HEIGHT0, j, 1]
             out[n, 4], out[n, 5] = gv[S_HEIGHT1, j, 0], gv[S_HEIGHT1, j, 1]
             n += 1
-    if section and gv[S_SEC0, 0, 0] < 0.0 <= gv[S_SEC1, 0, 0]:
+    if section and crossed(GK_SECTION, gv[S_SEC0, 0, 0], gv[S_SEC1, 0, 0]):
         out[n, 0], out[n, 1], out[n, 2], out[n, 3] = GK_SECTION, 0, gv[S_SEC0, 0, 0], \
             gv[S_SEC0, 0, 1]
         out[n, 4], out[n, 5] = gv[S_SEC1, 0, 0], gv[S_SEC1, 0, 1]
@@ -573,12 +585,11 @@ def guard_candidates(gv, kinds, section, out):
 
 
 @_jit
-def immediate_check(gv, kinds, sign_of_kind, force, weight, due):
+def immediate_check(gv, kinds, force, weight, due):
     """The checks at a step start (after ``MODE_PREPARE`` and ``mj_forward``): falls, due steps.
 
     Args:
-        gv: (6, P, 2) guard table (step-start slots written); kinds: (P,) step guard kinds;
-            sign_of_kind: (7,) +1 / -1 direction of each guard kind.
+        gv: (6, P, 2) guard table (step-start slots written); kinds: (P,) step guard kinds.
         force: (P,) leg forces (compression positive) [m_h g]; weight: (P,) body weights.
         due: (P,) output: the bipeds whose step end is due, in order.
 
@@ -588,7 +599,7 @@ def immediate_check(gv, kinds, sign_of_kind, force, weight, due):
     """
     p = kinds.shape[0]
     for j in range(p):
-        if gv[S_HEIGHT0, j, 0] <= 0.0:
+        if past(GK_HEIGHT, DIRECTION[GK_HEIGHT] * gv[S_HEIGHT0, j, 0]):
             return 1, j
     for j in range(p):
         if force[j] / weight[j] < 0.0:
@@ -596,7 +607,7 @@ def immediate_check(gv, kinds, sign_of_kind, force, weight, due):
     n = 0
     for j in range(p):
         kind = kinds[j]
-        if kind != GK_MID and sign_of_kind[kind] * gv[S_STEP0, j, 0] >= 0.0:
+        if kind != GK_MID and past(kind, DIRECTION[kind] * gv[S_STEP0, j, 0]):
             due[n] = j
             n += 1
     return 0, n

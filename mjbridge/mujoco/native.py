@@ -285,7 +285,7 @@ def _probe(fns, ptrs, addr, dims, topo, slot, j, out):
 
 
 @_jit
-def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, sign, is_mid, slot, j,
+def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, kind, slot, j,
            t0, hs, s_pred, time_tol, max_iterations, finish_span, work):
     """:meth:`mjbridge.mujoco.engine._Crowd.locate` for a guard with a rate, compiled.
 
@@ -296,7 +296,7 @@ def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, sign, i
     Args:
         fns, ptrs, fpar, addr, dims, topo: see :func:`quiet_steps`.
         qpos, qvel, qacc, scratch: see :func:`taylor`.
-        sign: +1 / -1, the guard's direction; is_mid: a mid-stance guard (0 has not crossed).
+        kind: the guard's kind (``kernels.GK_*``; its direction ``kernels.DIRECTION``).
         slot: the guard table's slot (``kn.S_*1``) of the guard; j: the biped.
         t0, hs: the step [time units]; s_pred: the predicted fraction of the step.
         time_tol: the event time tolerance; max_iterations; finish_span [time units].
@@ -306,6 +306,7 @@ def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, sign, i
         The fraction s in (0, 1] of the step at which the event happens (MuJoCo's data there).
     """
     tol, aim, s = kn.locate_start(s_pred, time_tol, hs)
+    sign = kn.DIRECTION[kind]
     a, b = 0.0, 1.0
     at = 1.0
     resteps = 0
@@ -315,7 +316,7 @@ def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, sign, i
         at = s
         _probe(fns, ptrs, addr, dims, topo, slot, j, work)
         code, a, b, s_new = kn.locate_update(sign * work[0], sign * work[1] * hs, s, a, b, tol,
-                                             aim, hs, finish_span, is_mid)
+                                             aim, hs, finish_span, kind)
         if code == kn.LOC_DONE:
             break
         if code == kn.LOC_FINISH:
@@ -662,13 +663,13 @@ class Loop:
         s = self.scan
         return scan_now(self.fns, self.ptrs, mode, s.addr, s.dims, s.topo)
 
-    def locate(self, sign: float, is_mid: bool, slot: int, j: int, t0: float, hs: float,
+    def locate(self, kind: int, slot: int, j: int, t0: float, hs: float,
                s_pred: float, time_tol: float, max_iterations: int,
                finish_span: float) -> tuple[float, int]:
         """:func:`locate`: ``(s, number of re-steps)``."""
         sc, w = self.scan, self._work
         s = locate(self.fns, self.ptrs, self.fpar, sc.addr, sc.dims, sc.topo, self._qpos,
-                   self._qvel, self._qacc, self._scratch, sign, is_mid, slot, j, t0, hs, s_pred,
+                   self._qvel, self._qacc, self._scratch, kind, slot, j, t0, hs, s_pred,
                    time_tol, max_iterations, finish_span, w)
         return s, int(w[2])
 
