@@ -26,15 +26,14 @@ from mjbridge.analytic.engine import simulate_fast
 from mjbridge.analytic.setup import setup
 from mjbridge.mujoco import engine as mj_engine
 from mjbridge.mujoco import native
-from mjbridge.mujoco.engine import _Crowd, compiled_crowd, simulate
+from mjbridge.mujoco.engine import open_crowd, simulate
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
 
 
 def raw_step_seconds(sc: Scenario, steps: int, clock=time.process_time) -> float:
     """Seconds (by ``clock``) for ``steps`` plain ``mj_step`` calls of the scenario's crowd."""
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     m, d = crowd.m, crowd.d
     m.opt.timestep = sc.run.timestep
     t = clock()

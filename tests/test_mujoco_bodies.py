@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mjbridge.analytic.setup import setup
-from mjbridge.mujoco import bodies, jumps
-from mjbridge.mujoco.engine import _Crowd, _Runner, compiled_crowd, simulate
+from mjbridge.mujoco import bodies
+from mjbridge.mujoco.engine import Runner, open_crowd, simulate
 from mjbridge.mujoco.shooting import O_INTERNAL, O_X, body_gait
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
 
@@ -31,8 +31,7 @@ def test_impulses_conserve_lateral_momentum(body):
     """Push-off and heel strike are internal impulses between bodies and the bridge."""
     sc = _scenario(body)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     m, d, c = crowd.m, crowd.d, crowd.cmj
     rng = np.random.default_rng(3)
     d.qvel[:] += 0.05 * rng.standard_normal(m.nv)
@@ -43,7 +42,7 @@ def test_impulses_conserve_lateral_momentum(body):
         return float(m.body_subtreemass[0] * d.subtree_linvel[0, 0])
 
     p0 = momentum()
-    jumps.impulse_along_leg(m, d, int(c.leg_tendon[1]), 0.3)
+    crowd.jumps.push(c.leg_tendon[1:2].astype(np.int64), np.array([0.3]))
     assert momentum() == pytest.approx(p0, abs=1e-12)
     extra = crowd.body_runtime.extra_rows()
 
@@ -53,7 +52,7 @@ def test_impulses_conserve_lateral_momentum(body):
         return 0.5 * float(d.qvel @ mv)
 
     e0 = kinetic()
-    jumps.project_onto_legs(m, d, c.leg_tendon, extra)
+    crowd.jumps.project(c.leg_tendon.astype(np.int64), extra)
     assert momentum() == pytest.approx(p0, abs=1e-12)
     # a plastic impact: the projection never adds kinetic energy
     assert kinetic() <= e0 * (1 + 1e-12)
@@ -67,9 +66,8 @@ def test_impulses_conserve_lateral_momentum(body):
 def test_legs_hold_their_length_while_walking(body):
     sc = _scenario(body, kind="ground", n=1.0, p=1, duration=8.0)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
-    runner = _Runner(crowd, None)
+    crowd = open_crowd(sc, model, state)
+    runner = Runner(crowd, None)
     errors = []
     for k in range(80):
         runner.advance(0.1 * (k + 1))
@@ -109,8 +107,7 @@ def test_legs_leg_force_is_the_total_normal_reaction():
     """The legs model's fall test sees tendon + pin force along the leg, not the tendon alone."""
     sc = _scenario("legs", kind="ground", n=1.0, p=1)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     mujoco.mj_forward(crowd.m, crowd.d)
     d = crowd.d
     rows = np.flatnonzero(d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
@@ -181,8 +178,7 @@ def test_pelvis_hip_torque_reaction_keeps_total_momentum():
     total lateral momentum of bridge and crowd changes only by the bridge's spring and damper."""
     sc = _scenario("pelvis", n=200.0, p=2)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     m, d = crowd.m, crowd.d
     rng = np.random.default_rng(5)
     d.qvel[:] += 0.02 * rng.standard_normal(m.nv)  # trunk rates: a sizeable servo torque

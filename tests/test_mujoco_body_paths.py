@@ -11,6 +11,7 @@ from mjbridge.analytic.setup import setup
 from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import jumps, native
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
+from tests.mujoco_reference import projection
 
 
 def _scenario(body, duration=5.0):
@@ -21,8 +22,7 @@ def _scenario(body, duration=5.0):
 
 def _crowd(sc):
     model, state = setup(sc)
-    crowd = eng._Crowd(sc, model, eng.compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = eng.open_crowd(sc, model, state)
     return crowd
 
 
@@ -100,11 +100,11 @@ def test_legs_crowd_projection_zeroes_legs_and_pins_and_keeps_momentum():
     mujoco.mj_forward(m, d)
     np.testing.assert_allclose(d.ten_velocity[c.leg_tendon], 0.0, atol=1e-12)
     np.testing.assert_allclose(extra @ d.qvel, 0.0, atol=1e-12)
-    # the same map as the reference projection
-    imp_ref, rate_ref = jumps.project_onto_legs(m, ref, c.leg_tendon, extra)
+    # the same map as the closed form on dense matrices (legs' gradients from the sites)
+    qvel_ref, imp_ref, rate_ref = projection(m, ref, c, extra)
     np.testing.assert_allclose(impulse, imp_ref, rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(rate, rate_ref, rtol=1e-10, atol=1e-14)
-    np.testing.assert_allclose(d.qvel, ref.qvel, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(d.qvel, qvel_ref, rtol=1e-10, atol=1e-13)
 
 
 def test_legs_crowd_same_trajectory_with_and_without_native(monkeypatch):

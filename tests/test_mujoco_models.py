@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from mjbridge.analytic.setup import setup
-from mjbridge.mujoco import jumps
 from mjbridge.mujoco.assets import MODEL_FILES, load_spec, models_dir
 from mjbridge.mujoco.build import build
-from mjbridge.mujoco.engine import _Crowd, _Runner, compiled_crowd
+from mjbridge.mujoco.engine import Runner, open_crowd
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
+from tests.mujoco_reference import projection
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -78,8 +78,7 @@ def test_runs_without_mujoco_warnings_and_holds_the_legs(kind):
     are ~4e-8, so 2e-7 bounds the leg-length error."""
     sc = _scenario(kind, duration=8.0)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     errors = []
 
     class Watch:
@@ -100,7 +99,7 @@ def test_runs_without_mujoco_warnings_and_holds_the_legs(kind):
             return out
 
     crowd.scan = Watch(crowd.scan)
-    _Runner(crowd, None).advance(sc.run.duration)
+    Runner(crowd, None).advance(sc.run.duration)
     assert crowd.d.time == pytest.approx(sc.run.duration)
     assert int(crowd.d.warning.number.sum()) == 0
     assert max(errors) < 2e-7
@@ -116,8 +115,7 @@ def test_compiled_leg_bias_matches_finite_differences():
 
     sc = _scenario("bridge", n=40.0, p=4)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     m, d = crowd.m, crowd.d
     d.qvel[:] += np.random.default_rng(3).normal(scale=0.3, size=m.nv)
     crowd.scan(kn.MODE_PROBE)
@@ -136,8 +134,7 @@ def test_body_state_reports_velocities_projected_onto_the_legs():
     and unprojected velocities differ by ~1e-2, far above the 1e-12 agreement asked for."""
     sc = _scenario("bridge", n=40.0, p=4)
     model, state = setup(sc)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     m, d, c = crowd.m, crowd.d, crowd.cmj
     d.qvel[:] += np.random.default_rng(5).normal(scale=0.1, size=m.nv)
     mujoco.mj_forward(m, d)
@@ -150,7 +147,7 @@ def test_body_state_reports_velocities_projected_onto_the_legs():
     mujoco.mj_forward(m, ref)
     mujoco.mj_subtreeVel(m, ref)
     raw = ref.subtree_linvel[c.root_body].copy()
-    jumps.project_onto_legs(m, ref, c.leg_tendon)
+    ref.qvel[:] = projection(m, ref, c)[0]
     mujoco.mj_forward(m, ref)
     np.testing.assert_allclose(ref.ten_velocity[c.leg_tendon], 0.0, atol=1e-13)
     mujoco.mj_subtreeVel(m, ref)

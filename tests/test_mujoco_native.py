@@ -97,13 +97,13 @@ def test_a_per_step_hook_runs_the_python_loop_every_step(monkeypatch):
     results = []
     for hooked in (False, True):
         model, state = setup(sc)
-        crowd = eng._Crowd(sc, model, eng.compiled_crowd(sc, model))
+        crowd = eng.Crowd(sc, model, eng.compiled_crowd(sc, model))
         assert crowd.native is not None
         calls = []
         if hooked:
             crowd.before_step = _counter(calls, crowd)
         crowd.load(state)
-        eng._Runner(crowd, None).advance(sc.run.duration)
+        eng.Runner(crowd, None).advance(sc.run.duration)
         if hooked:
             assert len(calls) == crowd.counts["mj_steps"] > 500
         results.append(crowd.snapshot())
@@ -115,8 +115,7 @@ def test_struct_offsets_address_the_bindings_fields():
     sc = Scenario(surface=SurfaceParams(kind="bridge"),
                   crowd=CrowdParams(pedestrians=100, groups=2))
     model, state = setup(sc)
-    crowd = eng._Crowd(sc, model, eng.compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = eng.open_crowd(sc, model, state)
     m, d = crowd.m, crowd.d
     d.time, m.opt.timestep = 3.25, 0.0078125
     assert ctypes.c_double.from_address(d._address + lib.off_time).value == 3.25
@@ -137,7 +136,7 @@ def test_unbound_library_warns_and_falls_back_to_the_python_loop(monkeypatch):
                   crowd=CrowdParams(pedestrians=100, groups=2),
                   run=RunParams(duration=4.0, timestep=0.01))
     model, _ = setup(sc)
-    crowd = eng._Crowd(sc, model, eng.compiled_crowd(sc, model))
+    crowd = eng.Crowd(sc, model, eng.compiled_crowd(sc, model))
     assert crowd.native is None and not crowd.jumps.native
     fallback = eng.simulate(sc)
     monkeypatch.undo()

@@ -38,7 +38,7 @@ GAIT_METHODS = ("analytic", "shooting")
 class BodyRuntime:
     """Per-crowd hooks of a body model into the MuJoCo engine (the point-mass: no-ops).
 
-    One instance is made per engine crowd (``engine._Crowd``) after compiling. Every hook works on
+    One instance is made per engine crowd (``engine.Crowd``) after compiling. Every hook works on
     ``crowd.m`` / ``crowd.d`` in place.
 
     Class attributes:
@@ -81,7 +81,7 @@ class BodyRuntime:
         """Before every MuJoCo step (controls, applied forces)."""
 
     def active(self):
-        """Context manager around the engine's run loop (``_Runner.advance``), for what the
+        """Context manager around the engine's run loop (``Runner.advance``), for what the
         model needs while MuJoCo integrates it (e.g. a force callback); no-op by default."""
         return contextlib.nullcontext()
 

@@ -30,7 +30,7 @@ Constraint settings and integrator, chosen by measurement (``scripts/cross_valid
   residual 1e-4 tau^2 of the impedance plus the lag of the compensation. Its effect on the gait
   is of the same relative size (heel strikes move by ~1e-7), below the ~1e-6 velocity-level
   error RK4 leaves on the stiff constraint mode (removed before every event, see
-  ``engine._Crowd.settle_legs``). Result at h = 0.01: 20 steps on rigid ground agree with the
+  ``engine.Crowd.settle_legs``). Result at h = 0.01: 20 steps on rigid ground agree with the
   analytic engine to 7e-6 in the state and 2.4e-6 in heel-strike times.
 """
 

@@ -9,15 +9,15 @@ MuJoCo integrates the stance flow (RK4, the legs held by tendon equalities, see
   l0 of the planned foot, or the options' fixed duration / forward position), falls (centre of
   mass below ``FALL_HEIGHT_LEVEL``, a leg pulling, a stance longer than ``STALL_STEPS`` steps)
   and, for Poincare maps, the section; each with its time derivative;
-* **event location inside the MuJoCo step** (:meth:`_Crowd.locate`): the full physics state at the
+* **event location inside the MuJoCo step** (:meth:`Crowd.locate`): the full physics state at the
   step start is saved with ``mj_getState(mjSTATE_FULLPHYSICS)``; the crossing is predicted from
   the guard's cubic Hermite interpolant between the step ends, MuJoCo re-steps that fraction of
   the step from the saved state, and Newton steps on the re-stepped guard and rate land within
   1e-12 time units after the crossing (bisection inside the bracket as a safeguard, an Illinois
-  search for the leg-tension guard, which has no rate). A last correction of at most ``FINISH_SPAN`` is a
-  second-order Taylor step of the re-stepped state (:meth:`_Crowd.taylor`) rather than another
-  re-step, so an event typically costs one re-step. The run then continues from the event
-  state, so every discrete change happens on a MuJoCo state;
+  search for the leg-tension guard, which has no rate). A last correction of at most
+  ``FINISH_SPAN`` is a second-order Taylor step of the re-stepped state (:meth:`Crowd.taylor`)
+  rather than another re-step, so an event typically costs one re-step. The run then continues
+  from the event state, so every discrete change happens on a MuJoCo state;
 * **jumps** (:mod:`mjbridge.mujoco.jumps`): at mid-stance the shared controller plans the step;
   at heel strike the push-off is an impulse along the old leg tendon, the foot site moves to the
   planned foot, the held leg length becomes the new leg's length, and the heel strike is the
@@ -33,9 +33,9 @@ controller stay in Python. They
 make the same MuJoCo calls, in the same order, as the Python code they replace, which runs where
 the library cannot be bound (or ``USE_NATIVE`` is False): both give the same trajectory to the
 last bit (``tests/test_mujoco_native.py``). Per-step hooks: a callable set as
-``_Crowd.before_step`` (e.g. by a richer body model) runs before every step of the run loop; while
+``Crowd.before_step`` (e.g. by a richer body model) runs before every step of the run loop; while
 one is set the run loop is the Python loop, which calls it (events keep their compiled search,
-whose re-steps never called it). A substituted ``_Crowd.scan`` is honoured the same way: the
+whose re-steps never called it). A substituted ``Crowd.scan`` is honoured the same way: the
 compiled probes run only on the crowd's own scanner.
 
 **Body models** (``run.body``, :mod:`mjbridge.mujoco.bodies`). The crowd keeps a body runtime's
@@ -54,7 +54,7 @@ compiled path and only that one:
   goes through it; the scanner's compiled screen on the tendon force only decides when to read;
 * ``heel_strike``, ``load``: called at the heel strike (after the feet move, before the
   projection) and when a state is loaded;
-* ``active``: a context around every run of the loop (``_Runner.advance``), e.g. the ``pelvis``
+* ``active``: a context around every run of the loop (``Runner.advance``), e.g. the ``pelvis``
   model's trunk servo, whose forces MuJoCo's passive-force callback sets at every RK4 stage,
   including the compiled re-steps';
 * a body declaring a ``reach`` site has its geometric heel-strike guard taken there (the
@@ -133,7 +133,7 @@ TENSION_SCREEN = 0.1
 # step, whose new leg is exactly l0, must not count as out of reach.
 REACH_TOLERANCE = 1e-6
 # Run the quiet steps between events in the compiled loop of :mod:`mjbridge.mujoco.native` where
-# MuJoCo's library can be bound (else, or if False, the Python loop of _Runner.advance: the same
+# MuJoCo's library can be bound (else, or if False, the Python loop of Runner.advance: the same
 # calls, the same trajectory to the last bit).
 USE_NATIVE = True
 
@@ -145,7 +145,7 @@ def _hook(runtime: _bodies.BodyRuntime, name: str):
     return None if _bodies.is_default(method, name) else method
 
 
-class _Crowd:
+class Crowd:
     """A compiled crowd, its MuJoCo data and the hybrid (discrete) state of the bipeds."""
 
     def __init__(self, scenario: Scenario, crowd: CrowdModel, cmj: CrowdMj):
@@ -514,7 +514,7 @@ class _Crowd:
         m, d = self.m, self.d
         # The projection needs the position stage only (tendon Jacobians, mass matrix); after
         # it the velocity kinematics (cvel) are brought up to date. Constraint forces are left
-        # to the immediate-event check (_Runner._immediate), which runs mj_forward.
+        # to the immediate-event check (Runner._immediate), which runs mj_forward.
         mujoco.mj_fwdPosition(m, d)
         self.project(self.active_legs())
         self.cmj.surface.enforce(d)
@@ -618,16 +618,16 @@ class _Crowd:
         for j in group:
             self.armed[j] = 0
             self.t_hs[j] = t
-        # A fresh step starts here: _Runner._immediate prepares it (guards, leg targets) and
+        # A fresh step starts here: Runner._immediate prepares it (guards, leg targets) and
         # runs mj_forward.
         self.scan.fp[kn.FP_HAS_PREV] = 0.0
         return records, float(lengths.max())
 
 
-class _Runner:
-    """Advances a :class:`_Crowd` to a stop time, a fall or a number of section crossings."""
+class Runner:
+    """Advances a :class:`Crowd` to a stop time, a fall or a number of section crossings."""
 
-    def __init__(self, crowd: _Crowd, rec: Recorder | None):
+    def __init__(self, crowd: Crowd, rec: Recorder | None):
         self.c = crowd
         self.rec = rec
         self.fall: Fall | None = None
@@ -664,7 +664,7 @@ class _Runner:
 
     def _immediate(self) -> bool:
         """Start a step at the current state (after a jump, at the start): prepare it
-        (:meth:`_Crowd.compensate`: guards and leg targets), run ``mj_forward`` and handle the
+        (:meth:`Crowd.compensate`: guards and leg targets), run ``mj_forward`` and handle the
         events already due; True if the run ends."""
         c = self.c
         d = c.d
@@ -870,6 +870,23 @@ def compiled_crowd(scenario: Scenario, model: CrowdModel) -> CrowdMj:
                      model.groups)
 
 
+def open_crowd(scenario: Scenario, model: CrowdModel | None = None,
+               state: CrowdState | None = None) -> Crowd:
+    """A compiled :class:`Crowd` of ``scenario``, loaded at ``state`` (if given).
+
+    The way to drive the engine piece by piece (shooting, benchmarks, tests): advance it with a
+    :class:`Runner`, read it with :meth:`Crowd.snapshot`. ``model`` and ``state`` default to the
+    scenario's analytic setup (:func:`mjbridge.analytic.setup.setup`).
+    """
+    if model is None:
+        model, start = setup(scenario)
+        state = start if state is None else state
+    crowd = Crowd(scenario, model, compiled_crowd(scenario, model))
+    if state is not None:
+        crowd.load(state)
+    return crowd
+
+
 def simulate(scenario: Scenario, progress: bool = False) -> Result:
     """Run ``scenario`` on the MuJoCo engine.
 
@@ -884,11 +901,9 @@ def simulate(scenario: Scenario, progress: bool = False) -> Result:
     if _bodies.get(scenario.run.body).sways:  # start on the body's own (swaying) nominal orbit
         _shooting.apply_nominal(scenario, model)
         state = _shooting.initial_state(scenario, model, state)
-    cmj = compiled_crowd(scenario, model)
-    crowd = _Crowd(scenario, model, cmj)
-    crowd.load(state)
+    crowd = open_crowd(scenario, model, state)
     rec = Recorder(scenario, model.groups)
-    runner = _Runner(crowd, rec)
+    runner = Runner(crowd, rec)
     duration = scenario.run.duration
     bar = None
     if progress:
@@ -939,12 +954,10 @@ def run_to_section(scenario: Scenario, model: CrowdModel, state: CrowdState,
     """
     if crossings < 1:
         raise MjbridgeError(f"crossings must be at least 1, got {crossings}")
-    cmj = compiled_crowd(scenario, model)
-    crowd = _Crowd(scenario, model, cmj)
-    crowd.load(state)
+    crowd = open_crowd(scenario, model, state)
     if plan_first:
         crowd.midstance(0)
-    runner = _Runner(crowd, None)
+    runner = Runner(crowd, None)
     t_stop = state.t + (crossings + 1) * hy.STALL_STEPS * float(model.gait[0, hy.G_TIME])
     status = runner.advance(t_stop, section_target=crossings)
     if status == fast.ST_FELL:

@@ -12,14 +12,16 @@ possible (the plastic-impact map). For point-mass bipeds on a bridge it is the m
 Step cycle 2c; a richer body (more joints, an extended torso) uses the same code.
 
 The Jacobian rows are read from MuJoCo's sparse tendon Jacobian (``ten_J`` with the model's
-``ten_J_rownnz`` / ``ten_J_rowadr`` / ``ten_J_colind``; dense ``(ntendon, nv)`` storage is read
-as well), only for the tendons asked for; ``M^-1 J^T`` comes from ``mj_solveM`` on those rows, and
-the small Gram system and the velocity update are compiled (:mod:`mjbridge.mujoco.kernels`).
+``ten_J_rownnz`` / ``ten_J_rowadr`` / ``ten_J_colind``), only for the tendons asked for
+(:func:`_rows`); ``M^-1 J^T`` comes from ``mj_solveM`` on those rows, and the small Gram system
+and the velocity update are compiled (:func:`_project`, :func:`_push`). Each map has this one
+implementation, in :class:`Jumps`; where MuJoCo's library is bound (:mod:`.native`) the
+whole map is one compiled call, ``mj_solveM`` called by address.
 
 A body model's further constraints (e.g. a leg link pinned at its foot,
 :meth:`mjbridge.mujoco.bodies.BodyRuntime.extra_rows`) enter the same projection as extra
-Jacobian rows (``extra`` of :func:`project_onto_legs` and :meth:`Jumps.project`): they are stacked
-under the legs' rows and the same compiled Gram solve zeroes all their rates.
+Jacobian rows (``extra`` of :meth:`Jumps.project`): they are stacked under the legs' rows and the
+same compiled Gram solve zeroes all their rates.
 
 Each function needs the position stage (``mj_fwdPosition``, or ``mj_forward``) to have run at the
 current positions, so that the tendon Jacobians and the factorized mass matrix are current.
@@ -99,114 +101,6 @@ def _push(jac, minv_jt, qvel, impulse, before, after):
         after[i] = acc
 
 
-def tendon_jacobian(model: mujoco.MjModel, data: mujoco.MjData, tendons: np.ndarray) -> np.ndarray:
-    """Dense Jacobians of some tendons' lengths.
-
-    Args:
-        model, data: with positions computed.
-        tendons: (k,) tendon ids.
-
-    Returns:
-        (k, nv) rows ``d length / d qpos`` (in velocity coordinates) [1].
-    """
-    tendons = np.asarray(tendons, dtype=np.int64).reshape(-1)
-    out = np.empty((tendons.size, model.nv))
-    ten_j = data.ten_J
-    if ten_j.size == model.ntendon * model.nv and ten_j.ndim == 2:  # dense storage
-        out[:] = ten_j[tendons]
-    else:
-        _rows(ten_j, model.ten_J_rownnz, model.ten_J_rowadr, model.ten_J_colind, tendons, out)
-    return out
-
-
-def solve_mass(model: mujoco.MjModel, data: mujoco.MjData, rows: np.ndarray) -> np.ndarray:
-    """``M^-1 rows^T`` as rows: (k, nv) -> (k, nv), from MuJoCo's factorized mass matrix."""
-    rows = np.ascontiguousarray(rows, dtype=float)
-    out = np.empty_like(rows)
-    mujoco.mj_solveM(model, data, out, rows)
-    return out
-
-
-def impulses_along_legs(model: mujoco.MjModel, data: mujoco.MjData, tendons: np.ndarray,
-                        impulses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Apply generalized impulses ``J_i^T impulse_i`` along leg tendons, one after another.
-
-    The same as :func:`impulse_along_leg` for each tendon in turn, with one Jacobian read and one
-    ``mj_solveM`` for all of them (the positions, hence J and M, do not change between them).
-
-    Args:
-        model, data: positions computed; ``data.qvel`` is updated in place.
-        tendons: (k,) the legs' tendon ids.
-        impulses: (k,) magnitudes [m_h sqrt(g l0)], positive lengthening.
-
-    Returns:
-        ``(before, after)``: (k,) each leg's length rate just before and after its own impulse
-        [sqrt(g l0)].
-    """
-    jac = tendon_jacobian(model, data, tendons)
-    minv_jt = solve_mass(model, data, jac)
-    k = jac.shape[0]
-    before, after = np.empty(k), np.empty(k)
-    _push(jac, minv_jt, data.qvel, np.asarray(impulses, dtype=float).reshape(k), before, after)
-    return before, after
-
-
-def impulse_along_leg(model: mujoco.MjModel, data: mujoco.MjData, tendon: int,
-                      impulse: float) -> tuple[float, float]:
-    """Apply a generalized impulse ``J^T impulse`` along one leg tendon (a push-off).
-
-    The leg pushes its two ends apart: the body gets ``impulse`` along the leg and the surface the
-    reaction (a bridge moves, a treadmill or the ground does not).
-
-    Args:
-        model, data: positions computed; ``data.qvel`` is updated in place.
-        tendon: the leg's tendon id.
-        impulse: magnitude [m_h sqrt(g l0)], positive lengthening.
-
-    Returns:
-        The leg's length rate before and after [sqrt(g l0)].
-    """
-    before, after = impulses_along_legs(model, data, np.array([tendon]), np.array([impulse]))
-    return float(before[0]), float(after[0])
-
-
-def project_onto_legs(model: mujoco.MjModel, data: mujoco.MjData, tendons: np.ndarray,
-                      extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Heel strike: zero every given leg's length rate by impulses along the legs.
-
-    ``dqdot = -M^-1 J^T (J M^-1 J^T)^-1 J qdot`` over the rows of ``tendons`` (and ``extra``).
-
-    Args:
-        model, data: positions computed; ``data.qvel`` is updated in place.
-        tendons: (k,) tendon ids of the active legs.
-        extra: optional (e, nv) Jacobian rows of further active constraints of the body models
-            (e.g. a leg link pinned at its foot), whose rates are zeroed too.
-
-    Returns:
-        ``(impulse, rate_before)``: (k,) impulse along each leg [m_h sqrt(g l0)] (positive
-        pushes) and (k,) each leg's length rate before the jump [sqrt(g l0)].
-    """
-    jac = tendon_jacobian(model, data, tendons)
-    k = jac.shape[0]
-    if extra is not None:
-        jac = np.vstack([jac, extra])
-    minv_jt = solve_mass(model, data, jac)  # rows of M^-1 J^T
-    return _project_rows(jac, minv_jt, data.qvel, k)
-
-
-def _project_rows(jac: np.ndarray, minv_jt: np.ndarray, qvel: np.ndarray,
-                  k: int) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_project` on all rows (numpy where the Gram matrix is not SPD); the first ``k``
-    rows' ``(impulse, rate_before)``."""
-    n = jac.shape[0]
-    lam, rate = np.empty(n), np.empty(n)
-    if not _project(jac, minv_jt, qvel, lam, rate):  # dependent rows: let numpy say so
-        rate = jac @ qvel
-        lam = np.linalg.solve(jac @ minv_jt.T, rate)
-        qvel -= minv_jt.T @ lam
-    return -lam[:k], rate[:k]
-
-
 @_jit
 def _native_rows(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, jac, minv_jt):
     """The tendons' dense Jacobian rows and ``M^-1 J^T`` (``mj_solveM`` called by address)."""
@@ -237,7 +131,7 @@ def _native_push(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, m
 def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, minv_jt,
                        lam, rate, qvel_save, subtree_com, subtree_linvel, root_body, qpos,
                        surf_qpos, surf_dof, y):
-    """:meth:`mjbridge.mujoco.engine._Crowd.body_state` (``restore=False``), compiled.
+    """:meth:`mjbridge.mujoco.engine.Crowd.body_state` (``restore=False``), compiled.
 
     ``mj_fwdPosition``, the velocities projected onto the legs (:func:`_project`), the velocity
     kinematics on them, each root's subtree centre of mass and its velocity into ``y``
@@ -269,17 +163,14 @@ def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, 
 
 
 class Jumps:
-    """:func:`impulses_along_legs` and :func:`project_onto_legs` bound to one MjModel / MjData.
+    """The push-off and heel-strike maps on one MjModel / MjData.
 
-    The same maps, with the Jacobian's sparse structure (fixed by the model) and the data's
-    arrays (fixed for the data's lifetime) looked up once: the engine calls these several times
-    per event. Where MuJoCo's library is bound (:mod:`mjbridge.mujoco.native`) and the
-    Jacobian is sparse, each map is one compiled call (the same arithmetic, ``mj_solveM``
-    called by address).
+    The Jacobian's sparse structure (fixed by the model) and the data's arrays (fixed for the
+    data's lifetime) are looked up once: the engine calls these several times per event.
 
     Args:
         model, data: the compiled crowd and its data.
-        lib: the bound library (None: the bindings' ``mj_solveM``).
+        lib: the bound library (:func:`.native.bind`; None: ``mj_solveM`` through the bindings).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
@@ -288,60 +179,55 @@ class Jumps:
         self.nv = model.nv
         self.qvel = data.qvel
         self.ten_j = data.ten_J
-        self.dense = self.ten_j.ndim == 2
         self.rownnz = model.ten_J_rownnz.astype(np.int64)
         self.rowadr = model.ten_J_rowadr.astype(np.int64)
         self.colind = model.ten_J_colind.astype(np.int64)
-        self._gather: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
-        self.native = lib is not None and not self.dense
-        if self.native:
-            self.fns = lib.fns
-            self.ptrs = np.zeros(native.NPTRS, dtype=np.int64)
-            self.ptrs[native.P_MODEL], self.ptrs[native.P_DATA] = model._address, data._address
-            self.jac = np.zeros((model.ntendon, self.nv))
-            self.minv_jt = np.zeros((model.ntendon, self.nv))
-            self._subtree_com, self._subtree_linvel = data.subtree_com, data.subtree_linvel
-            self._qpos = data.qpos
+        self.jac = np.zeros((model.ntendon, self.nv))
+        self.minv_jt = np.zeros((model.ntendon, self.nv))
+        self.native = lib is not None
+        self.ptrs = np.zeros(native.NPTRS, dtype=np.int64)
+        self.ptrs[native.P_MODEL], self.ptrs[native.P_DATA] = model._address, data._address
+        self.fns = lib.fns if lib is not None else np.zeros(native.NFNS, dtype=np.int64)
+        self._subtree_com, self._subtree_linvel = data.subtree_com, data.subtree_linvel
+        self._qpos = data.qpos
 
-    def _indices(self, tendons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Where a set of tendons' nonzeros go in the dense (k, nv) rows, and where they are
-        in ``ten_J`` (the model's fixed sparsity pattern; cached per set of tendons)."""
-        key = tendons.tobytes()
-        hit = self._gather.get(key)
-        if hit is None:
-            dst, src = [], []
-            for i, t in enumerate(tendons):
-                adr = np.arange(self.rowadr[t], self.rowadr[t] + self.rownnz[t])
-                dst.append(i * self.nv + self.colind[adr])
-                src.append(adr)
-            hit = (np.concatenate(dst).astype(np.int64), np.concatenate(src).astype(np.int64))
-            self._gather[key] = hit
-        return hit
-
-    def _dense_rows(self, tendons: np.ndarray) -> np.ndarray:
-        """(k, nv) dense Jacobian rows of the tendons."""
-        if self.dense:
-            return np.ascontiguousarray(self.ten_j[tendons])
-        jac = np.zeros((tendons.size, self.nv))
-        dst, src = self._indices(tendons)
-        jac.reshape(-1)[dst] = self.ten_j[src]
-        return jac
-
-    def _jacobian(self, tendons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        jac = self._dense_rows(tendons)
+    def _rows(self, tendons: np.ndarray,
+              extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(J, M^-1 J^T)``: the tendons' rows (and ``extra`` stacked under them)."""
+        k = tendons.size
+        if extra is None:
+            jac = self.jac[:k]
+            _rows(self.ten_j, self.rownnz, self.rowadr, self.colind, tendons, jac)
+        else:
+            jac = np.empty((k + extra.shape[0], self.nv))
+            _rows(self.ten_j, self.rownnz, self.rowadr, self.colind, tendons, jac[:k])
+            jac[k:] = extra
         minv_jt = np.empty_like(jac)
         mujoco.mj_solveM(self.model, self.data, minv_jt, jac)
         return jac, minv_jt
 
     def push(self, tendons: np.ndarray, impulses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`impulses_along_legs` (``tendons``: (k,) int64 ids, ``impulses``: (k,) floats)."""
+        """Generalized impulses ``J_i^T impulse_i`` along leg tendons, one after another.
+
+        The leg pushes its two ends apart: the body gets the impulse along the leg and the
+        surface the reaction (a bridge moves, a treadmill or the ground does not).
+
+        Args:
+            tendons: (k,) int64 tendon ids; impulses: (k,) magnitudes [m_h sqrt(g l0)],
+                positive lengthening. ``data.qvel`` is updated in place.
+
+        Returns:
+            ``(before, after)``: (k,) each leg's length rate just before and after its own
+            impulse [sqrt(g l0)].
+        """
         before, after = np.empty(tendons.size), np.empty(tendons.size)
+        impulses = np.ascontiguousarray(impulses, dtype=np.float64)
         if self.native:
             _native_push(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr, self.colind,
                          tendons, self.qvel, self.jac, self.minv_jt, impulses, before, after)
-            return before, after
-        jac, minv_jt = self._jacobian(tendons)
-        _push(jac, minv_jt, self.qvel, impulses, before, after)
+        else:
+            jac, minv_jt = self._rows(tendons)
+            _push(jac, minv_jt, self.qvel, impulses, before, after)
         return before, after
 
     def body_state(self, tendons: np.ndarray, qvel_save: np.ndarray, root_body: np.ndarray,
@@ -356,28 +242,34 @@ class Jumps:
 
     def project(self, tendons: np.ndarray,
                 extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`project_onto_legs` (``tendons``: (k,) int64 ids; ``extra``: optional (e, nv)
-        rows of a body model's further active constraints, projected together with the legs:
-        the rows are stacked and the same compiled Gram solve runs on all of them)."""
-        if extra is not None:
-            k = tendons.size
-            jac = np.vstack([self._dense_rows(tendons), extra])
-            minv_jt = np.empty_like(jac)
-            mujoco.mj_solveM(self.model, self.data, minv_jt, jac)
-            return _project_rows(jac, minv_jt, self.qvel, k)
-        lam, rate = np.empty(tendons.size), np.empty(tendons.size)
-        if self.native:
-            k = tendons.size
+        """Heel strike: zero every given leg's length rate by impulses along the legs.
+
+        ``dqdot = -M^-1 J^T (J M^-1 J^T)^-1 J qdot`` over the rows of ``tendons`` and ``extra``
+        (positions computed; ``data.qvel`` is updated in place).
+
+        Args:
+            tendons: (k,) int64 tendon ids of the active legs.
+            extra: optional (e, nv) Jacobian rows of a body model's further active constraints
+                (e.g. a leg link pinned at its foot), whose rates are zeroed too.
+
+        Returns:
+            ``(impulse, rate_before)``: (k,) impulse along each leg [m_h sqrt(g l0)] (positive
+            pushes) and (k,) each leg's length rate before the jump [sqrt(g l0)].
+        """
+        k = tendons.size
+        n = k if extra is None else k + extra.shape[0]
+        lam, rate = np.empty(n), np.empty(n)
+        if self.native and extra is None:
             if _native_project(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr,
                                self.colind, tendons, self.qvel, self.jac, self.minv_jt, lam,
                                rate):
                 return -lam, rate
             jac, minv_jt = self.jac[:k], self.minv_jt[:k]
         else:
-            jac, minv_jt = self._jacobian(tendons)
+            jac, minv_jt = self._rows(tendons, extra)
             if _project(jac, minv_jt, self.qvel, lam, rate):
-                return -lam, rate
-        rate = jac @ self.qvel  # dependent legs: let numpy say so
+                return -lam[:k], rate[:k]
+        rate = jac @ self.qvel  # dependent rows (not SPD): let numpy say so
         lam = np.linalg.solve(jac @ minv_jt.T, rate)
         self.qvel -= minv_jt.T @ lam
-        return -lam, rate
+        return -lam[:k], rate[:k]

@@ -285,7 +285,7 @@ def locate_start(s_pred, time_tol, hs):
 def locate_update(f, fd, s, a, b, tol, aim, hs, finish_span, kind):
     """One iteration of the event search on the state re-stepped to the fraction ``s``.
 
-    The one search of both run loops (``engine._Crowd.locate`` in Python, ``native.locate``
+    The one search of both run loops (``engine.Crowd.locate`` in Python, ``native.locate``
     compiled). ``f``, ``fd``: the guard of ``kind`` signed by its direction (:func:`past`) and
     its rate per step fraction; ``[a, b]``: not crossed at a, crossed at b.
 

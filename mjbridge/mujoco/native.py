@@ -6,7 +6,7 @@ timestep, ``mj_step``, put the treadmill on its sinusoid, ``mj_kinematics``, ``m
 :func:`quiet_steps` runs that loop compiled, calling ``libmujoco`` directly through its function
 addresses, until a step needs the Python layer (a guard, a low leg force or a stall flagged by
 the scanner, a sample time) or the stop time is reached; the Python loop of
-:meth:`mjbridge.mujoco.engine._Runner.advance` does exactly the same, call by call, so both give
+:meth:`mjbridge.mujoco.engine.Runner.advance` does exactly the same, call by call, so both give
 the same trajectory to the last bit.
 
 What the loop needs from MuJoCo is taken from what MuJoCo publishes and checked (:func:`bind`):
@@ -159,7 +159,7 @@ def _f64(address):
 def quiet_steps(t_stop, next_sample, h, fns, ptrs, fpar, addr, dims, topo, out):
     """MuJoCo steps on the time grid until one needs the engine's Python layer.
 
-    Each step is the Python loop's (:meth:`mjbridge.mujoco.engine._Runner.advance`): the next
+    Each step is the Python loop's (:meth:`mjbridge.mujoco.engine.Runner.advance`): the next
     stop ``t1`` is the grid point after ``t0`` (or the sample or stop time, if earlier), the full
     physics state at ``t0`` is saved to the state buffer, the timestep is set to ``t1 - t0``
     where it differs, ``mj_step`` runs, ``d.time`` becomes ``t1``, a treadmill is put on its
@@ -225,7 +225,7 @@ def quiet_steps(t_stop, next_sample, h, fns, ptrs, fpar, addr, dims, topo, out):
 
 @_jit
 def taylor(fns, ptrs, qpos, qvel, qacc, scratch, dt):
-    """:meth:`mjbridge.mujoco.engine._Crowd.taylor`'s arithmetic: ``mj_forward``, then ``qpos``
+    """:meth:`mjbridge.mujoco.engine.Crowd.taylor`'s arithmetic: ``mj_forward``, then ``qpos``
     along ``qvel + qacc dt / 2`` over dt (``mj_integratePos``) and ``qvel += qacc dt``.
 
     Args:
@@ -254,7 +254,7 @@ def _enforce(ptrs, fpar, t):
 
 @_jit
 def step_from(fns, ptrs, fpar, t0, dt):
-    """:meth:`mjbridge.mujoco.engine._Crowd.step_from`: restore the saved state (at ``t0``) and
+    """:meth:`mjbridge.mujoco.engine.Crowd.step_from`: restore the saved state (at ``t0``) and
     take one MuJoCo step of ``dt``."""
     m, d = ptrs[P_MODEL], ptrs[P_DATA]
     _call_state(fns[F_SETSTATE], m, d, ptrs[P_STATE0], ptrs[P_SIG])
@@ -287,7 +287,7 @@ def _probe(fns, ptrs, addr, dims, topo, slot, j, out):
 @_jit
 def locate(fns, ptrs, fpar, addr, dims, topo, qpos, qvel, qacc, scratch, kind, slot, j,
            t0, hs, s_pred, time_tol, max_iterations, finish_span, work):
-    """:meth:`mjbridge.mujoco.engine._Crowd.locate` for a guard with a rate, compiled.
+    """:meth:`mjbridge.mujoco.engine.Crowd.locate` for a guard with a rate, compiled.
 
     The same search (re-steps from the saved state, Newton on the probed guard and rate inside
     the bracket, bisection as a safeguard, a Taylor finish within ``finish_span``), the same

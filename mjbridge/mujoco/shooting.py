@@ -166,14 +166,13 @@ def step_map(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np
 
 def _orbit(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np.ndarray, float]:
     """Sample the converged open-loop step every timestep (right-hip stance throughout)."""
-    from mjbridge.mujoco.engine import _Crowd, _Runner, compiled_crowd
+    from mjbridge.mujoco.engine import Runner, open_crowd
 
     sc, model = _open_loop(body, f, v, h)
     state = _start(body, f, model, z)
-    crowd = _Crowd(sc, model, compiled_crowd(sc, model))
-    crowd.load(state)
+    crowd = open_crowd(sc, model, state)
     crowd.midstance(0)
-    runner = _Runner(crowd, None)
+    runner = Runner(crowd, None)
     mirror = _mirror(body)
     rows, t_heel = [], math.nan
     period = 1.0 / f
