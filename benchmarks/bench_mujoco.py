@@ -1,7 +1,7 @@
 """Cost of the MuJoCo engine: raw mj_step, the full engine, and the analytic engine, one run.
 
-    python benchmarks/bench_mujoco.py [--groups 8] [--pedestrians 400] [--duration 100]
-                                      [--repeats 5]
+    python benchmarks/bench_mujoco.py [--groups 1 8 16] [--pedestrians 400] [--duration 100]
+                                      [--repeats 3]
 
 The raw figures step the same compiled crowd model (from the same initial state, at the same
 timestep) as many times as the engine took MuJoCo steps, with nothing around them: first the
@@ -11,19 +11,22 @@ re-steps). The engine's overhead is measured against the first: re-stepping to l
 events is part of the controller layer. Raw stepping and the engine run alternately, ``repeats``
 times, and the best time of each is reported (the machine's noise only ever adds time). Times are
 this process's CPU time (``time.process_time``), so that other work on a shared machine, which
-deschedules this process, does not count. Where MuJoCo's library can be called from compiled code
-(:mod:`mjbridge.mujoco.native`) the engine is also timed with its Python step loop, for comparison.
+deschedules this process, does not count. The engine is also timed with its Python step loop
+(``USE_NATIVE = False``), for comparison. Prints a markdown table (benchmarks/README.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import platform
 import time
+import warnings
 
 import mujoco
+import numba
+import numpy as np
 
 from mjbridge.analytic.engine import simulate_fast
-from mjbridge.analytic.setup import setup
 from mjbridge.mujoco import engine as mj_engine
 from mjbridge.mujoco import native
 from mjbridge.mujoco.engine import open_crowd, simulate
@@ -32,8 +35,7 @@ from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
 
 def raw_step_seconds(sc: Scenario, steps: int, clock=time.process_time) -> float:
     """Seconds (by ``clock``) for ``steps`` plain ``mj_step`` calls of the scenario's crowd."""
-    model, state = setup(sc)
-    crowd = open_crowd(sc, model, state)
+    crowd = open_crowd(sc)
     m, d = crowd.m, crowd.d
     m.opt.timestep = sc.run.timestep
     t = clock()
@@ -42,57 +44,82 @@ def raw_step_seconds(sc: Scenario, steps: int, clock=time.process_time) -> float
     return clock() - t
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--groups", type=int, default=8)
-    ap.add_argument("--pedestrians", type=float, default=400.0)
-    ap.add_argument("--duration", type=float, default=100.0)
-    ap.add_argument("--timestep", type=float, default=0.01)
-    ap.add_argument("--repeats", type=int, default=5)
-    args = ap.parse_args()
+def _cpu(sc: Scenario, compiled: bool = True) -> tuple[float, object]:
+    mj_engine.USE_NATIVE = compiled
+    try:
+        t = time.process_time()
+        res = simulate(sc)
+        return time.process_time() - t, res
+    finally:
+        mj_engine.USE_NATIVE = True
+
+
+def measure(groups: int, pedestrians: float, duration: float, timestep: float,
+            repeats: int) -> dict:
+    """Best-of-``repeats`` CPU seconds of each variant for one crowd (see the module doc)."""
     sc = Scenario(surface=SurfaceParams(kind="bridge"),
-                  crowd=CrowdParams(pedestrians=args.pedestrians, groups=args.groups),
-                  run=RunParams(duration=args.duration, timestep=args.timestep))
+                  crowd=CrowdParams(pedestrians=pedestrians, groups=groups),
+                  run=RunParams(duration=duration, timestep=timestep))
     simulate_fast(sc)  # compile numba
     t = time.process_time()
     a = simulate_fast(sc)
     t_analytic = time.process_time() - t
-    simulate(sc.replace(run=RunParams(duration=2.0, timestep=args.timestep)))  # warm caches
-    compiled = native.bind() is not None
-    t_engine = t_python = t_raw = t_all = float("inf")
-    for _ in range(args.repeats):
-        t = time.process_time()
-        res = simulate(sc)
-        t_engine = min(t_engine, time.process_time() - t)
-        if compiled:
-            mj_engine.USE_NATIVE = False
-            t = time.process_time()
-            simulate(sc)
-            t_python = min(t_python, time.process_time() - t)
-            mj_engine.USE_NATIVE = True
+    simulate(sc.replace(run=RunParams(duration=2.0, timestep=timestep)))  # warm caches
+    best = dict(engine=np.inf, python=np.inf, raw=np.inf, raw_all=np.inf)
+    for _ in range(repeats):
+        t_engine, res = _cpu(sc)
+        best["engine"] = min(best["engine"], t_engine)
+        best["python"] = min(best["python"], _cpu(sc, compiled=False)[0])
         n_full = res.stats["mj_steps"]
         n_all = n_full + res.stats["event_resteps"]
-        t_raw = min(t_raw, raw_step_seconds(sc, n_full))
-        t_all = min(t_all, raw_step_seconds(sc, n_all))
+        best["raw"] = min(best["raw"], raw_step_seconds(sc, n_full))
+        best["raw_all"] = min(best["raw_all"], raw_step_seconds(sc, n_all))
     st = res.stats
-    print(f"bridge, P = {args.groups}, N = {args.pedestrians:g}, {args.duration:g} time units, "
-          f"h = {args.timestep:g}, RK4; {len(res.footsteps)} footsteps "
-          f"({len(a.footsteps)} analytic), {st['events']} events, "
-          f"{st['event_resteps'] / max(st['events'], 1):.2f} re-steps per event; "
-          f"best of {args.repeats}")
-    print(f"{'':40s} {'CPU s':>9s} {'us/step':>9s} {'vs raw':>8s}")
+    return dict(best, P=groups, analytic=t_analytic, footsteps=len(res.footsteps),
+                analytic_footsteps=len(a.footsteps), events=st["events"],
+                resteps=st["event_resteps"] / max(st["events"], 1), steps=n_full)
 
-    def row(name: str, seconds: float) -> None:
-        print(f"{name:40s} {seconds:9.3f} {1e6 * seconds / n_full:9.1f} {seconds / t_raw:8.2f}")
 
-    row(f"raw mj_step ({n_full} steps)", t_raw)
-    row(f"raw mj_step incl. re-steps ({n_all} steps)", t_all)
-    row("full MuJoCo engine" + ("" if compiled else " (Python step loop)"), t_engine)
-    if compiled:
-        row("full MuJoCo engine, Python step loop", t_python)
-    row("analytic engine (numba RK4)", t_analytic)
-    print(f"controller layer adds {100 * (t_engine / t_raw - 1):.0f}% on top of raw stepping "
-          f"(target <= 50%)")
+def _cpu_name() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")]
+        return f"{len(names)} CPUs ({names[0]})"
+    except (OSError, IndexError):
+        return platform.machine()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--groups", type=int, nargs="+", default=[1, 8, 16])
+    ap.add_argument("--pedestrians", type=float, default=400.0)
+    ap.add_argument("--duration", type=float, default=100.0)
+    ap.add_argument("--timestep", type=float, default=0.01)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (reported below)
+        st = native.status()
+    print(f"{_cpu_name()}; Python {platform.python_version()}, "
+          f"numpy {np.__version__}, numba {numba.__version__}, mujoco {mujoco.__version__}; "
+          f"compiled step loop {'active' if st.active else 'INACTIVE: ' + st.reason}")
+    print(f"\nbridge, N = {args.pedestrians:g}, {args.duration:g} time units, "
+          f"h = {args.timestep:g}, RK4; CPU seconds, best of {args.repeats}\n")
+    print("| P | footsteps | events | re-steps / event | raw mj_step [s] | raw incl. re-steps [s] "
+          "| MuJoCo engine [s] | Python step loop [s] | analytic [s] | controller layer |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    rows = []
+    for p in args.groups:
+        r = measure(p, args.pedestrians, args.duration, args.timestep, args.repeats)
+        rows.append(r)
+        print(f"| {p} | {r['footsteps']} | {r['events']} | {r['resteps']:.2f} | {r['raw']:.3f} "
+              f"| {r['raw_all']:.3f} | {r['engine']:.3f} | {r['python']:.3f} "
+              f"| {r['analytic']:.3f} | +{100 * (r['engine'] / r['raw'] - 1):.0f}% |", flush=True)
+    print()
+    for r in rows:
+        print(f"P = {r['P']}: controller layer adds {100 * (r['engine'] / r['raw'] - 1):.0f}% on "
+              f"top of raw stepping (target <= 50%); Python step loop "
+              f"+{100 * (r['python'] / r['raw'] - 1):.0f}%")
 
 
 if __name__ == "__main__":

@@ -288,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     from mjbridge import body_cli
 
     body_cli.add_parser(sub)  # bodies
+    from mjbridge.mujoco import info
+
+    info.add_parser(sub)  # info
     plots.add_parser(sub)  # plot
 
     from mjbridge.experiments.declarative import add_parsers as add_sweep_parsers

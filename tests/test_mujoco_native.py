@@ -9,6 +9,7 @@ every supported MuJoCo: these tests fail (they do not skip) where it cannot be b
 from __future__ import annotations
 
 import ctypes
+import json
 
 import mujoco
 import numpy as np
@@ -141,3 +142,17 @@ def test_unbound_library_warns_and_falls_back_to_the_python_loop(monkeypatch):
     fallback = eng.simulate(sc)
     monkeypatch.undo()
     _assert_identical(eng.simulate(sc), fallback)
+
+
+def test_info_reports_the_versions_and_the_active_paths(capsys):
+    import numba
+
+    from mjbridge.cli import main
+
+    assert main(["info", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["versions"]["mujoco"] == mujoco.__version__
+    assert out["versions"]["numba"] == numba.__version__
+    assert out["versions"]["numpy"] == np.__version__
+    assert out["paths"]["MuJoCo engine step loop, event search and jumps"] == "active"
+    assert out["libmujoco"] == native.bind().path
