@@ -29,10 +29,11 @@ the quiet steps between events run in one compiled call (:func:`.native.quiet_st
 ``mj_step``, kinematics and the scanner, until a step needs this layer or a sample / stop time is
 reached), and so do the event search (:func:`.native.locate`), the Taylor finish, the re-steps,
 the leg projections and the samples' body state; only the event handling and the shared
-controller stay in Python. They
-make the same MuJoCo calls, in the same order, as the Python code they replace, which runs where
-the library cannot be bound (or ``USE_NATIVE`` is False): both give the same trajectory to the
-last bit (``tests/test_mujoco_native.py``). Per-step hooks: a callable set as
+controller stay in Python. They make the same MuJoCo calls, in the same order, as the Python
+code they replace, which runs where the library cannot be bound (:func:`.native.bind` then warns
+once, with the reason; ``mjbridge info`` shows it) or ``USE_NATIVE`` is False: both give the same
+trajectory to the last bit (``tests/test_mujoco_native.py``, which fails where the compiled path
+is inactive). Per-step hooks: a callable set as
 ``Crowd.before_step`` (e.g. by a richer body model) runs before every step of the run loop; while
 one is set the run loop is the Python loop, which calls it (events keep their compiled search,
 whose re-steps never called it). A substituted ``Crowd.scan`` is honoured the same way: the
@@ -64,6 +65,12 @@ compiled path and only that one:
 
 The point-mass biped overrides none, so its crowd runs fully compiled
 (``tests/test_mujoco_bodies.py`` checks both paths).
+
+**Public surface.** :func:`simulate` and :func:`run_to_section` run whole scenarios; to drive the
+engine piece by piece (shooting, benchmarks, tests), :func:`open_crowd` gives a loaded
+:class:`Crowd` (its MuJoCo ``m`` / ``d``, compiled model ``cmj``, scanner ``scan``, jumps
+``jumps``, ``counts``, :meth:`~Crowd.snapshot`, :meth:`~Crowd.midstance`, :meth:`~Crowd.project`,
+:meth:`~Crowd.leg_force`) and a :class:`Runner` advances it (:meth:`Runner.advance`).
 
 States enter and leave in the analytic engine's layout (:class:`~mjbridge.analytic.setup.
 CrowdState`), so both engines start from the same initial conditions and their results compare
@@ -146,7 +153,10 @@ def _hook(runtime: _bodies.BodyRuntime, name: str):
 
 
 class Crowd:
-    """A compiled crowd, its MuJoCo data and the hybrid (discrete) state of the bipeds."""
+    """A compiled crowd, its MuJoCo data and the hybrid (discrete) state of the bipeds.
+
+    Made by :func:`open_crowd`; advanced by a :class:`Runner`.
+    """
 
     def __init__(self, scenario: Scenario, crowd: CrowdModel, cmj: CrowdMj):
         self.scenario = scenario
@@ -215,6 +225,9 @@ class Crowd:
         self.extra_rows = _hook(rt, "extra_rows")
         self.body_leg_force = _hook(rt, "leg_force")
         self.body_heel_strike = _hook(rt, "heel_strike")
+        # Only a body model's hooks may switch equalities: without any, every leg stays active.
+        self._legs_fixed = not any(_hook(rt, name) for name in (
+            "load", "before_step", "heel_strike", "extra_rows", "leg_force"))
         # A swaying nominal gait (hip width): (P, 3) mid-stance lateral position relative to the
         # stance foot, lateral velocity and lateral step for a right-hip stance (mirrored by the
         # runtime's side()); None for planar nominal gaits.
@@ -296,6 +309,8 @@ class Crowd:
 
     def active_legs(self) -> np.ndarray:
         """(k,) tendon ids of the legs whose equality is active."""
+        if self._legs_fixed:
+            return self.all_legs
         on = self.eq_active[self.leg_eq]
         return self.all_legs if on.all() else self.all_legs[on != 0]
 
