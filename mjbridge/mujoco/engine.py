@@ -530,8 +530,11 @@ class Crowd:
         # The projection needs the position stage only (tendon Jacobians, mass matrix); after
         # it the velocity kinematics (cvel) are brought up to date. Constraint forces are left
         # to the immediate-event check (Runner._immediate), which runs mj_forward.
-        mujoco.mj_fwdPosition(m, d)
-        self.project(self.active_legs())
+        if self.extra_rows is None:
+            self.jumps.settle(self.active_legs())
+        else:
+            mujoco.mj_fwdPosition(m, d)
+            self.project(self.active_legs())
         self.cmj.surface.enforce(d)
         mujoco.mj_comVel(m, d)
 
@@ -546,10 +549,10 @@ class Crowd:
 
     def _plan(self, j: int, pos: np.ndarray, vel: np.ndarray) -> None:
         xs, xsd = self.cmj.surface.state(self.d)
-        g = self.gait[j]
-        sensed = Sensed(float(pos[0]), float(pos[1]), float(vel[0]), float(vel[1]),
-                        float(self.foot[j, 0]), float(self.foot[j, 1]),
-                        float(self.crowd.line_x[j]), xs, xsd)
+        g = self.gait[j].tolist()
+        (x, y), (xd, yd) = pos[:2].tolist(), vel[:2].tolist()
+        fx, fy = self.foot[j].tolist()
+        sensed = Sensed(x, y, xd, yd, fx, fy, float(self.crowd.line_x[j]), xs, xsd)
         if self.lateral is None:
             plan = self.controller.step(sensed, g[hy.G_STEP], g[hy.G_PUSH], g[hy.G_YD_MEAS],
                                         g[hy.G_YREL_MEAS])
@@ -684,10 +687,18 @@ class Runner:
         c = self.c
         d = c.d
         due = c.due
+        # (the same calls compiled where the crowd's own scanner and leg forces are used)
+        native = (c.native if c.native is not None and c.scan is c.native.scan
+                  and c.body_leg_force is None else None)
         for _ in range(4 * c.p + 4):
-            c.compensate()
-            mujoco.mj_forward(c.m, d)
-            code, n = kn.immediate_check(c.scan.gv, c.scan.kinds, c.leg_force(), c.weight, due)
+            if native is not None:
+                c.sync()
+                code, n = native.start_step(c.biped_of_eq, c.force, c.weight, due)
+            else:
+                c.compensate()
+                mujoco.mj_forward(c.m, d)
+                code, n = kn.immediate_check(c.scan.gv, c.scan.kinds, c.leg_force(), c.weight,
+                                             due)
             if code == 1:
                 self.fall = Fall(n, float(d.time), hy.FALL_REASONS[hy.FALL_HEIGHT])
                 return True

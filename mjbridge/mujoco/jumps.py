@@ -119,6 +119,15 @@ def _native_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac
 
 
 @_jit
+def _native_settle(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, minv_jt, lam,
+                   rate):
+    """``mj_fwdPosition``, then :func:`_native_project` (one compiled call)."""
+    native.call_md(fns[native.F_FWDPOSITION], ptrs[native.P_MODEL], ptrs[native.P_DATA])
+    return _native_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac,
+                           minv_jt, lam, rate)
+
+
+@_jit
 def _native_push(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, minv_jt,
                  impulse, before, after):
     """:func:`_push` on the rows of :func:`_native_rows` (one compiled call)."""
@@ -264,12 +273,30 @@ class Jumps:
                                self.colind, tendons, self.qvel, self.jac, self.minv_jt, lam,
                                rate):
                 return -lam, rate
-            jac, minv_jt = self.jac[:k], self.minv_jt[:k]
-        else:
-            jac, minv_jt = self._rows(tendons, extra)
-            if _project(jac, minv_jt, self.qvel, lam, rate):
-                return -lam[:k], rate[:k]
-        rate = jac @ self.qvel  # dependent rows (not SPD): let numpy say so
+            return self._dependent(self.jac[:k], self.minv_jt[:k], k)
+        jac, minv_jt = self._rows(tendons, extra)
+        if _project(jac, minv_jt, self.qvel, lam, rate):
+            return -lam[:k], rate[:k]
+        return self._dependent(jac, minv_jt, k)
+
+    def settle(self, tendons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``mj_fwdPosition``, then :meth:`project` onto the legs ``tendons`` (one compiled call
+        where the library is bound)."""
+        if not self.native:
+            mujoco.mj_fwdPosition(self.model, self.data)
+            return self.project(tendons)
+        k = tendons.size
+        lam, rate = np.empty(k), np.empty(k)
+        if _native_settle(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr, self.colind,
+                          tendons, self.qvel, self.jac, self.minv_jt, lam, rate):
+            return -lam, rate
+        return self._dependent(self.jac[:k], self.minv_jt[:k], k)
+
+    def _dependent(self, jac: np.ndarray, minv_jt: np.ndarray,
+                   k: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`project` where the Gram matrix is not SPD (dependent rows): numpy's solve,
+        which raises on a singular one."""
+        rate = jac @ self.qvel
         lam = np.linalg.solve(jac @ minv_jt.T, rate)
         self.qvel -= minv_jt.T @ lam
         return -lam[:k], rate[:k]

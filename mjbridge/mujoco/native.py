@@ -61,7 +61,8 @@ FUNCTIONS = ("mj_step", "mj_getState", "mj_kinematics", "mj_comPos", "mj_comVel"
 # Slots of the integer table ``ptrs``: struct addresses, byte offsets, state signature.
 P_MODEL, P_DATA, P_OFF_TIME, P_OFF_EFC_FORCE, P_OFF_TIMESTEP, P_STATE0, P_SIG = range(7)
 P_SURF_QPOS, P_SURF_DOF, P_QPOS, P_QVEL = 7, 8, 9, 10
-NPTRS = 11
+P_OFF_NEFC, P_OFF_EFC_TYPE, P_OFF_EFC_ID = 11, 12, 13
+NPTRS = 14
 # Slots of the float parameters ``fpar``: treadmill (0: none) amplitude, omega, phase.
 R_TREADMILL, R_AMPLITUDE, R_OMEGA, R_PHASE = range(4)
 NFPAR = 4
@@ -146,6 +147,17 @@ def _load_i64(typingctx, address):
     def codegen(context, builder, signature, args):
         i64 = ir.IntType(64)
         return builder.load(builder.inttoptr(args[0], i64.as_pointer()))
+
+    return sig, codegen
+
+
+@intrinsic
+def _as_i32_pointer(typingctx, address):
+    """An int64 address as an ``int32*`` (for :func:`numba.carray`)."""
+    sig = types.CPointer(types.int32)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
 
     return sig, codegen
 
@@ -278,6 +290,24 @@ def scan_now(fns, ptrs, mode, addr, dims, topo):
 
 
 @_jit
+def start_step(fns, ptrs, addr, dims, topo, biped_of_eq, force, weight, due):
+    """The step start of :meth:`mjbridge.mujoco.engine.Runner._immediate`, compiled: the
+    scanner in ``MODE_PREPARE`` (guards, leg targets), ``mj_forward``, each leg's force from
+    the constraint rows (:func:`.kernels.leg_forces`, into ``force``) and
+    :func:`.kernels.immediate_check`; returns its ``(code, n)``."""
+    scan_now(fns, ptrs, kn.MODE_PREPARE, addr, dims, topo)
+    m, d = ptrs[P_MODEL], ptrs[P_DATA]
+    call_md(fns[F_FORWARD], m, d)
+    nefc = numba.carray(_as_i32_pointer(d + ptrs[P_OFF_NEFC]), (1,))[0]
+    efc_type = numba.carray(_as_i32_pointer(_load_i64(d + ptrs[P_OFF_EFC_TYPE])), (nefc,))
+    efc_id = numba.carray(_as_i32_pointer(_load_i64(d + ptrs[P_OFF_EFC_ID])), (nefc,))
+    efc_force = numba.carray(kn._as_pointer(_load_i64(d + ptrs[P_OFF_EFC_FORCE])), (nefc,))
+    kn.leg_forces(efc_type, efc_id, efc_force, biped_of_eq, force)
+    gv = numba.carray(kn._as_pointer(addr[kn.A_GV]), (6, dims[kn.D_P], 2))
+    return kn.immediate_check(gv, topo[topo.shape[0] - dims[kn.D_P]:], force, weight, due)
+
+
+@_jit
 def _probe(fns, ptrs, addr, dims, topo, slot, j, out):
     scan_now(fns, ptrs, kn.MODE_PROBE, addr, dims, topo)
     gv = numba.carray(kn._as_pointer(addr[kn.A_GV]), (6, dims[kn.D_P], 2))
@@ -346,6 +376,7 @@ class Library:
         fns: (NFNS,) function addresses.
         off_time, off_efc_force, off_timestep: byte offsets of ``mjData.time``,
             ``mjData.efc_force`` and ``mjModel.opt.timestep``.
+        off_nefc, off_efc_type, off_efc_id: those of ``mjData.nefc``, ``efc_type``, ``efc_id``.
         path: the shared library.
     """
 
@@ -353,6 +384,9 @@ class Library:
     off_time: int
     off_efc_force: int
     off_timestep: int
+    off_nefc: int
+    off_efc_type: int
+    off_efc_id: int
     path: str
 
 
@@ -518,8 +552,9 @@ def _check_double(address: int, setter, probes=(1234.5678125, -9876.0390625)) ->
             raise LookupError("a double field is not at its declared offset")
 
 
-def _offsets() -> tuple[int, int, int]:
-    """Byte offsets of ``mjData.time``, ``mjData.efc_force`` and ``mjModel.opt.timestep``,
+def _offsets() -> tuple[int, ...]:
+    """Byte offsets of ``mjData.time``, ``mjData.efc_force``, ``mjModel.opt.timestep``,
+    ``mjData.nefc``, ``mjData.efc_type`` and ``mjData.efc_id``,
     from the published declarations, checked on a small model through the bindings: the
     arrays' pointers (``qpos`` ... ``efc_force``) and the doubles written through them."""
     from mujoco.introspect import structs
@@ -527,6 +562,7 @@ def _offsets() -> tuple[int, int, int]:
     off_time = offset_of("mjData", "time")
     off_efc_force = offset_of("mjData", "efc_force")
     off_timestep = offset_of("mjModel", "opt") + offset_of("mjOption", "timestep")
+    off_nefc, off_type, off_id = (offset_of("mjData", f) for f in ("nefc", "efc_type", "efc_id"))
     if structs.STRUCTS["mjOption"].fields[0].name != "timestep":
         raise LookupError("mjOption does not start with timestep")
     model = mujoco.MjModel.from_xml_string(
@@ -538,9 +574,12 @@ def _offsets() -> tuple[int, int, int]:
         raise LookupError("no constraint rows to check efc_force by")
     if _check_pointers(data, "mjData", "efc_force") < 10 or _check_sizes(model) < 10:
         raise LookupError("too few mjData arrays or mjModel sizes to check the layouts by")
-    at = ctypes.c_void_p.from_address(data._address + off_efc_force).value
-    if at != data.efc_force.ctypes.data:
-        raise LookupError("mjData.efc_force is not at its declared offset")
+    for off, a in ((off_efc_force, data.efc_force), (off_type, data.efc_type),
+                   (off_id, data.efc_id)):
+        if ctypes.c_void_p.from_address(data._address + off).value != a.ctypes.data:
+            raise LookupError("an mjData.efc_ array is not at its declared offset")
+    if ctypes.c_int.from_address(data._address + off_nefc).value != data.nefc:
+        raise LookupError("mjData.nefc is not at its declared offset")
     ts0, t0 = model.opt.timestep, data.time
 
     def set_time(v):
@@ -552,7 +591,7 @@ def _offsets() -> tuple[int, int, int]:
     _check_double(data._address + off_time, set_time)
     _check_double(model._address + off_timestep, set_timestep)
     data.time, model.opt.timestep = t0, ts0
-    return off_time, off_efc_force, off_timestep
+    return off_time, off_efc_force, off_timestep, off_nefc, off_type, off_id
 
 
 def _library_path() -> str | None:
@@ -636,8 +675,10 @@ class Loop:
         self.state0 = state0
         self.fns = lib.fns
         self.ptrs = np.zeros(NPTRS, dtype=np.int64)
-        self.ptrs[[P_MODEL, P_DATA, P_OFF_TIME, P_OFF_EFC_FORCE, P_OFF_TIMESTEP]] = (
-            model._address, data._address, lib.off_time, lib.off_efc_force, lib.off_timestep)
+        self.ptrs[[P_MODEL, P_DATA, P_OFF_TIME, P_OFF_EFC_FORCE, P_OFF_TIMESTEP, P_OFF_NEFC,
+                   P_OFF_EFC_TYPE, P_OFF_EFC_ID]] = (
+            model._address, data._address, lib.off_time, lib.off_efc_force, lib.off_timestep,
+            lib.off_nefc, lib.off_efc_type, lib.off_efc_id)
         self.ptrs[P_STATE0] = state0.ctypes.data
         self.ptrs[P_SIG] = int(spec)
         self.ptrs[P_SURF_QPOS] = max(surface.qpos, 0)
@@ -662,6 +703,13 @@ class Loop:
         """:func:`scan_now` (the scanner's ``HIT_*`` bits)."""
         s = self.scan
         return scan_now(self.fns, self.ptrs, mode, s.addr, s.dims, s.topo)
+
+    def start_step(self, biped_of_eq: np.ndarray, force: np.ndarray, weight: np.ndarray,
+                   due: np.ndarray) -> tuple[int, int]:
+        """:func:`start_step` (``force`` written in place)."""
+        s = self.scan
+        return start_step(self.fns, self.ptrs, s.addr, s.dims, s.topo, biped_of_eq, force,
+                          weight, due)
 
     def locate(self, kind: int, slot: int, j: int, t0: float, hs: float,
                s_pred: float, time_tol: float, max_iterations: int,
