@@ -27,10 +27,16 @@ def _crowd(sc):
 
 
 def _spy(monkeypatch):
-    """Count the compiled quiet-step loop and body-state calls; record each projection's rows."""
-    calls = {"loop": 0, "body_state": 0, "extra": []}
+    """Count the compiled quiet-step loop, body-state and sample calls; record each
+    projection's rows."""
+    calls = {"loop": 0, "body_state": 0, "sample": 0, "extra": []}
     loop_call, body_state, project = native.Loop.__call__, jumps.Jumps.body_state, \
         jumps.Jumps.project
+    sample = jumps.sample
+
+    def counted_sample(*a):
+        calls["sample"] += 1
+        return sample(*a)
 
     def counted_loop(self, *a):
         calls["loop"] += 1
@@ -47,6 +53,7 @@ def _spy(monkeypatch):
     monkeypatch.setattr(native.Loop, "__call__", counted_loop)
     monkeypatch.setattr(jumps.Jumps, "body_state", counted_body_state)
     monkeypatch.setattr(jumps.Jumps, "project", recorded_project)
+    monkeypatch.setattr(jumps, "sample", counted_sample)
     return calls
 
 
@@ -61,7 +68,7 @@ def test_point_mass_crowd_keeps_the_compiled_path(monkeypatch):
     assert not res.falls and res.footsteps.shape[0] > 4
     assert calls["extra"] and all(e is None for e in calls["extra"])
     assert calls["loop"] > 0  # the quiet steps ran compiled
-    assert calls["body_state"] > 0  # and so did the samples
+    assert calls["sample"] > 0  # and so did the samples
 
 
 def test_legs_crowd_takes_the_hook_aware_path(monkeypatch):
@@ -73,7 +80,7 @@ def test_legs_crowd_takes_the_hook_aware_path(monkeypatch):
     res = eng.simulate(sc)
     assert not res.falls and res.footsteps.shape[0] > 4
     assert calls["loop"] == 0  # the Python loop, which calls the servos' per-step hook
-    assert calls["body_state"] == 0  # the samples project onto the pins too
+    assert calls["body_state"] == calls["sample"] == 0  # the samples project onto the pins too
     # every projection zeroes the two legs' rates and both stance pins' (3 rows each)
     assert calls["extra"] and all(e == 3 * sc.crowd.groups for e in calls["extra"])
 

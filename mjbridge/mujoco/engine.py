@@ -650,8 +650,17 @@ class Runner:
         self.rec = rec
         self.fall: Fall | None = None
         self.sections = 0
+        # The samples recorded by one compiled call where the body state is the compiled one.
+        self._sample = None
+        c = crowd
+        if rec is not None and c.jumps.native and c.extra_rows is None and c._legs_fixed:
+            self._sample = c.jumps.sampler(
+                c.all_legs, c.qvel_save, c._root_body, c.cmj.surface.qpos, c.cmj.surface.dof,
+                rec, fast.CT_SAMPLE, c.foot, c.scan.biped, kn.B_PLAN_X, c.armed)
 
     def _record_sample(self) -> None:
+        if self._sample is not None and self._sample():
+            return
         rec = self.rec
         k = int(rec.ctr[fast.CT_SAMPLE])
         if k >= rec.t.shape[0]:

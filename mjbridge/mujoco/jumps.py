@@ -33,6 +33,7 @@ import mujoco
 import numba
 import numpy as np
 
+from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco import native
 from mjbridge.mujoco.kernels import spd_solve
 
@@ -171,6 +172,65 @@ def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, 
     return True
 
 
+# Slots of a Sampler's address table: the arrays of _native_body_state, then the recorder's
+# sample arrays and counters, then the crowd's feet, scanner table (plans) and armed flags.
+(SA_FNS, SA_PTRS, SA_TEN_J, SA_ROWNNZ, SA_ROWADR, SA_COLIND, SA_TENDONS, SA_QVEL, SA_JAC,
+ SA_MINV_JT, SA_LAM, SA_RATE, SA_QVEL_SAVE, SA_SUBTREE_COM, SA_SUBTREE_LINVEL, SA_ROOT, SA_QPOS,
+ SA_REC_T, SA_REC_Y, SA_REC_FOOT, SA_REC_PLAN, SA_REC_ARMED, SA_CTR, SA_FOOT, SA_BIPED,
+ SA_ARMED) = range(26)
+# Slots of its sizes table.
+(SZ_NV, SZ_NQ, SZ_NBODY, SZ_NTENDON, SZ_NTEN_J, SZ_NCOLIND, SZ_K, SZ_P, SZ_NSAMPLE, SZ_NY,
+ SZ_NCTR, SZ_NB_COLS, SZ_PLAN_COL, SZ_CT_SAMPLE, SZ_SURF_QPOS, SZ_SURF_DOF) = range(16)
+
+
+@_jit
+def _f(tab, i, n, m):
+    return numba.carray(kn._as_pointer(tab[i]), (n, m))
+
+
+@_jit
+def _i(tab, i, n):
+    return numba.carray(native.as_i64_pointer(tab[i]), (n,))
+
+
+@_jit
+def sample(tab, sz, dt):
+    """One sample of the run's recorder (``Runner._record_sample``), compiled: the time, the
+    body state (:func:`_native_body_state`), feet, plans and armed flags. False where not done
+    (the recorder is full, or the Gram matrix is not SPD: the caller takes the Python path)."""
+    ctr = _i(tab, SA_CTR, sz[SZ_NCTR])
+    k = ctr[sz[SZ_CT_SAMPLE]]
+    if k >= sz[SZ_NSAMPLE]:
+        return False
+    nv, nb, nt, p = sz[SZ_NV], sz[SZ_NBODY], sz[SZ_NTENDON], sz[SZ_P]
+    y = _f(tab, SA_REC_Y, sz[SZ_NSAMPLE], sz[SZ_NY])[k]
+    if not _native_body_state(
+            _i(tab, SA_FNS, native.NFNS), _i(tab, SA_PTRS, native.NPTRS),
+            _f(tab, SA_TEN_J, sz[SZ_NTEN_J], 1)[:, 0], _i(tab, SA_ROWNNZ, nt),
+            _i(tab, SA_ROWADR, nt), _i(tab, SA_COLIND, sz[SZ_NCOLIND]),
+            _i(tab, SA_TENDONS, sz[SZ_K]), _f(tab, SA_QVEL, nv, 1)[:, 0],
+            _f(tab, SA_JAC, nt, nv), _f(tab, SA_MINV_JT, nt, nv),
+            _f(tab, SA_LAM, sz[SZ_K], 1)[:, 0], _f(tab, SA_RATE, sz[SZ_K], 1)[:, 0],
+            _f(tab, SA_QVEL_SAVE, nv, 1)[:, 0], _f(tab, SA_SUBTREE_COM, nb, 3),
+            _f(tab, SA_SUBTREE_LINVEL, nb, 3), _i(tab, SA_ROOT, p),
+            _f(tab, SA_QPOS, sz[SZ_NQ], 1)[:, 0], sz[SZ_SURF_QPOS], sz[SZ_SURF_DOF], y):
+        return False
+    _f(tab, SA_REC_T, sz[SZ_NSAMPLE], 1)[k, 0] = k * dt
+    foot = _f(tab, SA_FOOT, p, 2)
+    biped = _f(tab, SA_BIPED, p, sz[SZ_NB_COLS])
+    armed = _i(tab, SA_ARMED, p)
+    rec_foot = _f(tab, SA_REC_FOOT, sz[SZ_NSAMPLE] * p, 2)
+    rec_plan = _f(tab, SA_REC_PLAN, sz[SZ_NSAMPLE] * p, 2)
+    rec_armed = _i(tab, SA_REC_ARMED, sz[SZ_NSAMPLE] * p)
+    col = sz[SZ_PLAN_COL]
+    for j in range(p):
+        rec_foot[k * p + j, 0], rec_foot[k * p + j, 1] = foot[j, 0], foot[j, 1]
+        rec_plan[k * p + j, 0], rec_plan[k * p + j, 1] = biped[j, col], biped[j, col + 1]
+        rec_armed[k * p + j] = armed[j]
+    ctr[sz[SZ_CT_SAMPLE]] = k + 1
+    return True
+
+
 class Jumps:
     """The push-off and heel-strike maps on one MjModel / MjData.
 
@@ -248,6 +308,34 @@ class Jumps:
                                   np.empty(k), np.empty(k), qvel_save, self._subtree_com,
                                   self._subtree_linvel, root_body, self._qpos, surf_qpos,
                                   surf_dof, y)
+
+    def sampler(self, tendons: np.ndarray, qvel_save: np.ndarray, root_body: np.ndarray,
+                surf_qpos: int, surf_dof: int, rec, ct_sample: int, foot: np.ndarray,
+                biped: np.ndarray, plan_col: int, armed: np.ndarray):
+        """A compiled :func:`sample` of the recorder ``rec`` (``analytic.engine.Recorder``) for a
+        crowd whose active legs are always ``tendons`` (only where ``self.native``): a callable
+        returning False where the caller must record the sample itself."""
+        arrays = [self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr, self.colind,
+                  np.ascontiguousarray(tendons, dtype=np.int64), self.qvel, self.jac,
+                  self.minv_jt, np.empty(tendons.size), np.empty(tendons.size), qvel_save,
+                  self._subtree_com, self._subtree_linvel,
+                  np.ascontiguousarray(root_body, dtype=np.int64), self._qpos, rec.t, rec.y,
+                  rec.foot, rec.plan, rec.armed, rec.ctr, foot, biped, armed]
+        for a in arrays:
+            if a.dtype not in (np.float64, np.int64) or not a.flags.c_contiguous:
+                raise TypeError("sampler arrays must be contiguous float64 / int64")
+        tab = np.array([a.ctypes.data for a in arrays], dtype=np.int64)
+        sz = np.array([self.nv, self._qpos.size, self._subtree_com.shape[0], self.rownnz.size,
+                       self.ten_j.size, self.colind.size, tendons.size, foot.shape[0],
+                       rec.t.shape[0], rec.y.shape[1], rec.ctr.size, biped.shape[1], plan_col,
+                       ct_sample, surf_qpos, surf_dof], dtype=np.int64)
+        dt = float(rec.sample_dt)
+
+        def call() -> bool:
+            return sample(tab, sz, dt)
+
+        call.keep = arrays  # (the addressed arrays stay alive with it)
+        return call
 
     def project(self, tendons: np.ndarray,
                 extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -162,6 +162,17 @@ def _as_i32_pointer(typingctx, address):
     return sig, codegen
 
 
+@intrinsic
+def as_i64_pointer(typingctx, address):
+    """An int64 address as an ``int64*`` (for :func:`numba.carray`)."""
+    sig = types.CPointer(types.int64)(types.int64)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+
+    return sig, codegen
+
+
 @_jit
 def _f64(address):
     return numba.carray(kn._as_pointer(address), (1,))
