@@ -570,8 +570,9 @@ class Crowd:
         surface at the foot by ``-p u_x`` whatever the body model.
         """
         c, xpos = self.cmj, self.d.site_xpos
-        hip, foot = xpos[c.hip_site[j]], xpos[c.foot_site[j]]
-        dx, dy, dz = float(hip[0] - foot[0]), float(hip[1] - foot[1]), float(hip[2] - foot[2])
+        hx, hy_, hz = xpos[c.hip_site[j]].tolist()
+        fx, fy, fz = xpos[c.foot_site[j]].tolist()
+        dx, dy, dz = hx - fx, hy_ - fy, hz - fz
         return dx / math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def heel_strike(self, group: list[int]) -> tuple[np.ndarray, float]:
@@ -588,10 +589,11 @@ class Crowd:
                 self._plan(j, d.subtree_com[c.root_body[j]], d.subtree_linvel[c.root_body[j]])
         records = np.zeros((len(group), hy.NFOOT))
         t = float(d.time)
+        gi = np.array(group, dtype=np.int64)
         # a. push-off along the old legs (one after another, in the group's order)
-        push = self.plan[group, 2].copy()
-        mass = c.mass[group]
-        before, after = self.jumps.push(self.leg_tendon[group], mass * push)
+        push = self.plan[gi, 2]
+        mass = c.mass[gi]
+        before, after = self.jumps.push(self.leg_tendon[gi], mass * push)
         records[:, hy.F_TIME] = t
         records[:, hy.F_BIPED] = group
         records[:, hy.F_PUSH] = push
@@ -611,27 +613,40 @@ class Crowd:
         if self.body_heel_strike is not None:  # swap stance legs, move sites, switch pins
             self.body_heel_strike(group)
         mujoco.mj_fwdPosition(m, d)  # the moved sites: tendon lengths, Jacobians
-        legs = c.leg_tendon[group]
+        legs = c.leg_tendon[gi]
         lengths = d.ten_length[legs]
-        self.held[group] = lengths - m.tendon_length0[legs]
+        self.held[gi] = lengths - m.tendon_length0[legs]
         # c. heel strike: zero the length rate of every active leg
         active = self.active_legs()
         owner = (self.all_owners if active is self.all_legs
                  else [self.biped_of_tendon[int(t)] for t in active])
         impulse, rate = self.project(active)
         per_mass = impulse / c.mass[owner]
-        work = (0.5 * per_mass * rate).tolist()
+        work_all = 0.5 * per_mass * rate
+        work = work_all.tolist()
         per_mass, impulse = per_mass.tolist(), impulse.tolist()
-        for i, j in enumerate(owner):
-            if j in group:
-                g = group.index(j)
-                records[g, hy.F_HEEL] = per_mass[i]
-                records[g, hy.F_HEEL_WORK] = work[i]
-                records[g, hy.F_HEEL_LATERAL] = -impulse[i] * self._leg_direction_x(j)
-            elif work[i] > 0.0:
-                extra[j, 0] += work[i]
-            else:
-                extra[j, 1] += work[i]
+        if active is self.all_legs:  # owner i is biped i: the others' work at once
+            others = np.ones(self.p, dtype=bool)
+            others[gi] = False
+            pos = others & (work_all > 0.0)
+            neg = others & ~(work_all > 0.0)
+            extra[pos, 0] += work_all[pos]
+            extra[neg, 1] += work_all[neg]
+            owned = [(j, j) for j in group]
+        else:
+            owned = []
+            for i, j in enumerate(owner):
+                if j in group:
+                    owned.append((i, j))
+                elif work[i] > 0.0:
+                    extra[j, 0] += work[i]
+                else:
+                    extra[j, 1] += work[i]
+        for i, j in owned:
+            g = group.index(j)
+            records[g, hy.F_HEEL] = per_mass[i]
+            records[g, hy.F_HEEL_WORK] = work[i]
+            records[g, hy.F_HEEL_LATERAL] = -impulse[i] * self._leg_direction_x(j)
         c.surface.enforce(d)
         for j in group:
             self.armed[j] = 0
