@@ -622,31 +622,18 @@ class Crowd:
                  else [self.biped_of_tendon[int(t)] for t in active])
         impulse, rate = self.project(active)
         per_mass = impulse / c.mass[owner]
-        work_all = 0.5 * per_mass * rate
-        work = work_all.tolist()
+        work = (0.5 * per_mass * rate).tolist()
         per_mass, impulse = per_mass.tolist(), impulse.tolist()
-        if active is self.all_legs:  # owner i is biped i: the others' work at once
-            others = np.ones(self.p, dtype=bool)
-            others[gi] = False
-            pos = others & (work_all > 0.0)
-            neg = others & ~(work_all > 0.0)
-            extra[pos, 0] += work_all[pos]
-            extra[neg, 1] += work_all[neg]
-            owned = [(j, j) for j in group]
-        else:
-            owned = []
-            for i, j in enumerate(owner):
-                if j in group:
-                    owned.append((i, j))
-                elif work[i] > 0.0:
-                    extra[j, 0] += work[i]
-                else:
-                    extra[j, 1] += work[i]
-        for i, j in owned:
-            g = group.index(j)
-            records[g, hy.F_HEEL] = per_mass[i]
-            records[g, hy.F_HEEL_WORK] = work[i]
-            records[g, hy.F_HEEL_LATERAL] = -impulse[i] * self._leg_direction_x(j)
+        for i, j in enumerate(owner):
+            if j in group:
+                g = group.index(j)
+                records[g, hy.F_HEEL] = per_mass[i]
+                records[g, hy.F_HEEL_WORK] = work[i]
+                records[g, hy.F_HEEL_LATERAL] = -impulse[i] * self._leg_direction_x(j)
+            elif work[i] > 0.0:
+                extra[j, 0] += work[i]
+            else:
+                extra[j, 1] += work[i]
         c.surface.enforce(d)
         for j in group:
             self.armed[j] = 0
