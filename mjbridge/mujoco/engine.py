@@ -330,8 +330,8 @@ class Crowd:
 
     def sync(self) -> None:
         """Copy the discrete state (guard kinds, stance feet, step-end targets) to the scanner."""
-        self.scan.kinds[:] = self.step_guard_kinds()
-        self.scan.biped[:, kn.B_FOOT_Y] = self.foot[:, 1]
+        kn.sync(self.armed, self.foot, self.measure_mid, self.end_guard, self.scan.kinds,
+                self.scan.biped)
         if self.end_guard == GK_FORWARD:
             self.scan.biped[:, kn.B_FWD_TARGET] = self._forward_target()
 
@@ -356,12 +356,6 @@ class Crowd:
         return self.scan(mode)
 
     # ------------------------------------------------------------------ guards
-    def step_guard_kinds(self) -> np.ndarray:
-        """(P,) guard kind of each biped's next step event (mid-stance or the step end)."""
-        if not self.measure_mid:
-            return np.full(self.p, self.end_guard)
-        return np.where(self.armed == 1, self.end_guard, GK_MID)
-
     def _forward_target(self) -> np.ndarray:
         if self.measure_mid:
             return 0.5 * (self.plan[:, 1] - self.foot[:, 1])

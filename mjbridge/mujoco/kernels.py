@@ -245,6 +245,16 @@ def _scan(mode, qvel, cvel, cdof_dot, xipos, site_xpos, subtree_com, efc_force, 
 
 
 @_jit
+def sync(armed, foot, measure_mid, end_guard, kinds, biped):
+    """Each biped's step guard kind (mid-stance until its step is planned when the controller
+    measures at mid-stance, else the step end ``end_guard``) and stance foot into the scanner's
+    tables ``kinds`` and ``biped`` (``B_FOOT_Y``)."""
+    for j in range(kinds.shape[0]):
+        kinds[j] = end_guard if (not measure_mid or armed[j] == 1) else GK_MID
+        biped[j, B_FOOT_Y] = foot[j, 1]
+
+
+@_jit
 def commit(gv, legc, leg_c0, eq_data, leg_eq, held, fp):
     """The state now starts the next step: its guards become the step-start guards, and each leg
     equality's target is moved by ``-c_mid / (d K)``, with c at the middle of the coming step
