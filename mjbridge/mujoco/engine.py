@@ -228,6 +228,9 @@ class Crowd:
         # Only a body model's hooks may switch equalities: without any, every leg stays active.
         self._legs_fixed = not any(_hook(rt, name) for name in (
             "load", "before_step", "heel_strike", "extra_rows", "leg_force"))
+        # The heel strike compiled after its settling where the jumps are and no hook acts.
+        self._compiled_heel = self.jumps.native and self._legs_fixed
+        self._owners = np.asarray(self.all_owners, dtype=np.int64)
         # A swaying nominal gait (hip width): (P, 3) mid-stance lateral position relative to the
         # stance foot, lateral velocity and lateral step for a right-hip stance (mirrored by the
         # runtime's side()); None for planar nominal gaits.
@@ -584,6 +587,8 @@ class Crowd:
         records = np.zeros((len(group), hy.NFOOT))
         t = float(d.time)
         gi = np.array(group, dtype=np.int64)
+        if self._compiled_heel:  # the same steps, compiled
+            return self._heel_compiled(gi, t, records)
         # a. push-off along the old legs (one after another, in the group's order)
         push = self.plan[gi, 2]
         mass = c.mass[gi]
@@ -636,6 +641,24 @@ class Crowd:
         # runs mj_forward.
         self.scan.fp[kn.FP_HAS_PREV] = 0.0
         return records, float(lengths.max())
+
+
+    def _heel_compiled(self, gi: np.ndarray, t: float,
+                       records: np.ndarray) -> tuple[np.ndarray, float]:
+        """:meth:`heel_strike` after the settling (and planning), compiled
+        (:func:`.jumps.heel_feet`, :meth:`project`, :func:`.jumps.heel_records`)."""
+        m, d, c, jp = self.m, self.d, self.cmj, self.jumps
+        longest = jumps.heel_feet(
+            jp.fns, jp.ptrs, jp.ten_j, jp.rownnz, jp.rowadr, jp.colind, jp.qvel, jp.jac,
+            jp.minv_jt, gi, self.leg_tendon, self.plan, c.mass, self.extra_work, self.foot,
+            m.site_pos, c.foot_site, c.hip_site, d.site_xpos, d.ten_length, m.tendon_length0,
+            self.held, t, records)
+        impulse, rate = self.project(self.all_legs)
+        jumps.heel_records(gi, self._owners, impulse, rate, c.mass, c.hip_site, c.foot_site,
+                           d.site_xpos, self.extra_work, records, self.armed, self.t_hs, t)
+        c.surface.enforce(d)
+        self.scan.fp[kn.FP_HAS_PREV] = 0.0
+        return records, float(longest)
 
 
 class Runner:

@@ -33,6 +33,7 @@ import mujoco
 import numba
 import numpy as np
 
+from mjbridge.analytic import hybrid as hy
 from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco import native
 from mjbridge.mujoco.kernels import spd_solve
@@ -170,6 +171,92 @@ def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, 
     for i in range(qvel.shape[0]):
         qvel[i] = qvel_save[i]
     return True
+
+
+@_jit
+def _leg_direction_x(site_xpos, hip, foot):
+    """Lateral component of the unit leg vector from the site ``foot`` to the site ``hip``."""
+    dx = site_xpos[hip, 0] - site_xpos[foot, 0]
+    dy = site_xpos[hip, 1] - site_xpos[foot, 1]
+    dz = site_xpos[hip, 2] - site_xpos[foot, 2]
+    return dx / np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@_jit
+def heel_feet(fns, ptrs, ten_j, rownnz, rowadr, colind, qvel, jac, minv_jt, group, leg_tendon,
+              plan, mass, extra, foot, site_pos, foot_site, hip_site, site_xpos, ten_length,
+              tendon_length0, held, t, records):
+    """Parts a and b of :meth:`mjbridge.mujoco.engine.Crowd.heel_strike`, compiled, for a
+    crowd without body-model hooks: the push-offs along the old legs (one after another, as
+    :meth:`Jumps.push`), their footstep columns, the planned feet made the stance feet (foot
+    sites moved), ``mj_fwdPosition`` and each new leg held at its length. Returns the longest
+    new leg [l0]."""
+    k = group.shape[0]
+    legs = np.empty(k, dtype=np.int64)
+    push = np.empty(k)
+    impulse = np.empty(k)
+    before, after = np.empty(k), np.empty(k)
+    for g in range(k):
+        j = group[g]
+        legs[g] = leg_tendon[j]
+        push[g] = plan[j, 2]
+        impulse[g] = mass[j] * push[g]
+    _native_push(fns, ptrs, ten_j, rownnz, rowadr, colind, legs, qvel, jac, minv_jt, impulse,
+                 before, after)
+    for g in range(k):
+        j = group[g]
+        records[g, hy.F_TIME] = t
+        records[g, hy.F_BIPED] = j
+        records[g, hy.F_PUSH] = push[g]
+        records[g, hy.F_PUSH_WORK] = push[g] * 0.5 * (before[g] + after[g])
+        records[g, hy.F_PUSH_LATERAL] = -mass[j] * push[g] * _leg_direction_x(
+            site_xpos, hip_site[j], foot_site[j])
+        records[g, hy.F_EXTRA_POS], records[g, hy.F_EXTRA_NEG] = extra[j, 0], extra[j, 1]
+        extra[j, 0], extra[j, 1] = 0.0, 0.0
+    for g in range(k):
+        j = group[g]
+        fx, fy = plan[j, 0], plan[j, 1]
+        foot[j, 0], foot[j, 1] = fx, fy
+        s = foot_site[j]
+        site_pos[s, 0], site_pos[s, 1], site_pos[s, 2] = fx, fy, 0.0
+        records[g, hy.F_FOOT_X], records[g, hy.F_FOOT_Y] = fx, fy
+    native.call_md(fns[native.F_FWDPOSITION], ptrs[native.P_MODEL], ptrs[native.P_DATA])
+    longest = -np.inf
+    for g in range(k):
+        length = ten_length[legs[g]]
+        held[group[g]] = length - tendon_length0[legs[g]]
+        longest = max(longest, length)
+    return longest
+
+
+@_jit
+def heel_records(group, owner, impulse, rate, mass, hip_site, foot_site, site_xpos, extra,
+                 records, armed, t_hs, t):
+    """Part c's bookkeeping of :meth:`mjbridge.mujoco.engine.Crowd.heel_strike`, compiled: each
+    leg's projection impulse per unit mass and work (``impulse`` and ``rate`` of the legs of
+    ``owner``), into the stepping bipeds' footstep columns or the others' extra work; the
+    stepping bipeds' step starts."""
+    for i in range(owner.shape[0]):
+        j = owner[i]
+        per_mass = impulse[i] / mass[j]
+        work = 0.5 * per_mass * rate[i]
+        g = -1
+        for q in range(group.shape[0]):
+            if group[q] == j:
+                g = q
+                break
+        if g >= 0:
+            records[g, hy.F_HEEL] = per_mass
+            records[g, hy.F_HEEL_WORK] = work
+            records[g, hy.F_HEEL_LATERAL] = -impulse[i] * _leg_direction_x(
+                site_xpos, hip_site[j], foot_site[j])
+        elif work > 0.0:
+            extra[j, 0] += work
+        else:
+            extra[j, 1] += work
+    for q in range(group.shape[0]):
+        armed[group[q]] = 0
+        t_hs[group[q]] = t
 
 
 # Slots of a Sampler's address table: the arrays of _native_body_state, then the recorder's
