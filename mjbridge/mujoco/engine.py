@@ -28,11 +28,13 @@ MuJoCo integrates the stance flow (RK4, the legs held by tendon equalities, see
 the quiet steps between events run in one compiled call (:func:`.native.quiet_steps`: state save,
 ``mj_step``, kinematics and the scanner, until a step needs this layer or a sample / stop time is
 reached), and so do the event search (:func:`.native.locate`), the Taylor finish, the re-steps,
-the leg projections and the samples' body state; only the event handling and the shared
-controller stay in Python. They make the same MuJoCo calls, in the same order, as the Python
-code they replace, which runs where the library cannot be bound (:func:`.native.bind` then warns
-once, with the reason; ``mjbridge info`` shows it) or ``USE_NATIVE`` is False: both give the same
-trajectory to the last bit (``tests/test_mujoco_native.py``, which fails where the compiled path
+the step starts (:func:`.native.start_step`), the leg projections, the heel strike of a crowd
+without body-model hooks (:func:`.jumps.heel_feet`, :func:`.jumps.heel_records`) and the
+samples (:func:`.jumps.sample`); the event dispatch and the shared controller stay in Python.
+They make the same MuJoCo calls, in the same order, as the Python code they replace, which runs
+where the library cannot be bound (:func:`.native.bind` then warns once, with the reason;
+``mjbridge info`` shows it) or ``USE_NATIVE`` is False: both give the same trajectory to the
+last bit (``tests/test_mujoco_native.py``, which fails where the compiled path
 is inactive). Per-step hooks: a callable set as
 ``Crowd.before_step`` (e.g. by a richer body model) runs before every step of the run loop; while
 one is set the run loop is the Python loop, which calls it (events keep their compiled search,
