@@ -23,6 +23,7 @@ from mjbridge.params import (
     Scenario,
     SurfaceParams,
     TreadmillParams,
+    WalkerParams,
 )
 from mjbridge.presets import preset, preset_names
 from mjbridge.result import Fall, Result, load_result
@@ -46,6 +47,7 @@ __all__ = [
     "ScenarioError",
     "SurfaceParams",
     "TreadmillParams",
+    "WalkerParams",
     "floquet",
     "load_result",
     "nominal_gait",

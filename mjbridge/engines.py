@@ -18,7 +18,7 @@ def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
         The :class:`~mjbridge.result.Result` (the same type from every engine).
     """
     engine = scenario.run.engine
-    if engine in ("analytic", "accurate"):
+    if engine in ("analytic", "accurate") or scenario.walkers.enabled:
         from mjbridge.analytic.engine import simulate as run
 
         return run(scenario, progress=progress)

@@ -289,6 +289,113 @@ class CrowdParams:
         return self.pedestrians / self.groups
 
 
+# Individual walkers' parameter spreads (sources; non-dimensional as everywhere here).
+# Body mass: normal, s.d. 10 kg (Belykh et al., Nat. Commun. 12 (2021) 7223, Methods: m ~ N(76.9,
+# 10) kg). The mean stays the scenario's pedestrian mass (70 kg, the paper's m_h) so that a crowd
+# of individual walkers is the paper's crowd with spread: 10 kg -> 10/70 m_h.
+WALKER_MASS_SD = 10.0 / units.HUMAN_MASS_KG
+# Step frequency: normal, s.d. 0.02 per time unit (the paper, Methods: "a normal distribution with
+# a standard deviation of 0.02 (non-dimensional) about the mean frequency"). Strogatz et al. 2005
+# (SI) use 0.63 rad/s for the lateral frequency, i.e. 0.2 Hz = 0.064 per time unit for the step
+# frequency: set walkers.frequency_sd to use theirs.
+WALKER_FREQUENCY_SD = 0.02
+# Walking speed: no spread by default. No source found for the spread of walking speed at the
+# paper's gait (0.94 m/s) that is consistent with the biped's fixed controller gains.
+WALKER_SPEED_SD = 0.0
+
+
+def _times(name: str, values: Any) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
+        raise ScenarioError(f"{name} must be a list of times, got {values!r}")
+    out = tuple(_non_negative(f"{name}[{i}]", v) for i, v in enumerate(values))
+    if any(b < a for a, b in zip(out, out[1:], strict=False)):
+        raise ScenarioError(f"{name} must be in increasing order")
+    return out
+
+
+@dataclass(frozen=True)
+class WalkerParams:
+    """Individual walkers: every pedestrian simulated (P = N), joining the deck during the run.
+
+    Off by default: the paper's crowd of P identical-mass groups (``[crowd]``). With
+    ``individual`` (or a ``ramp`` or ``arrivals``), each walker is one biped of one pedestrian's
+    mass with its own mass, step frequency and speed drawn from the spreads below (seeded by
+    ``crowd.seed``), arriving at a uniformly random phase of its own gait. ``crowd.groups`` and
+    ``crowd.frequency_sd`` are then not used; ``crowd.pedestrians`` is the crowd size when no
+    schedule is given.
+
+    Attributes:
+        individual: simulate every walker on its own.
+        ramp: ``(start, add, every)``: ``start`` walkers at t = 0 and ``add`` more at every
+            multiple of ``every`` [time units] before the end of the run (Arup's crowd test).
+        arrivals: explicit arrival times, one per walker [time units] (instead of a ramp).
+        departures: departure times [time units]: the k-th departure takes off the deck the
+            walker who arrived k-th and is still on it (walkers leave in the order they came).
+        mass_sd: s.d. of the walkers' masses about ``biped.pedestrian_mass`` [m_h]
+            (source: ``WALKER_MASS_SD``).
+        frequency_sd: s.d. of the nominal step frequencies about ``biped.step_frequency``
+            [1/time unit] (source: ``WALKER_FREQUENCY_SD``).
+        speed_sd: s.d. of the walking speeds about ``biped.speed`` [sqrt(g l0)]
+            (``WALKER_SPEED_SD``: no source, 0).
+    """
+
+    individual: bool = False
+    ramp: tuple[float, ...] = ()
+    arrivals: tuple[float, ...] = ()
+    departures: tuple[float, ...] = ()
+    mass_sd: float = WALKER_MASS_SD
+    frequency_sd: float = WALKER_FREQUENCY_SD
+    speed_sd: float = WALKER_SPEED_SD
+
+    def __post_init__(self):
+        if not isinstance(self.individual, bool):
+            raise ScenarioError(f"walkers.individual must be true or false, got "
+                                f"{self.individual!r}")
+        ramp = _times("walkers.ramp", self.ramp) if len(self.ramp) else ()
+        if ramp:
+            if len(ramp) != 3:
+                raise ScenarioError("walkers.ramp must be three numbers start, add, every")
+            start, add, every = ramp
+            for name, v in (("start", start), ("add", add)):
+                if int(v) != v:
+                    raise ScenarioError(f"walkers.ramp {name} must be a whole number, got {v:g}")
+            if every <= 0.0:
+                raise ScenarioError(f"walkers.ramp every must be positive, got {every:g}")
+            if start + add < 1:
+                raise ScenarioError("walkers.ramp brings no walkers (start and add are 0)")
+        object.__setattr__(self, "ramp", ramp)
+        object.__setattr__(self, "arrivals", _times("walkers.arrivals", self.arrivals))
+        object.__setattr__(self, "departures", _times("walkers.departures", self.departures))
+        if ramp and self.arrivals:
+            raise ScenarioError("give walkers.ramp or walkers.arrivals, not both")
+        _set(self, "mass_sd", _non_negative("walkers.mass_sd", self.mass_sd))
+        _set(self, "frequency_sd", _non_negative("walkers.frequency_sd", self.frequency_sd))
+        _set(self, "speed_sd", _non_negative("walkers.speed_sd", self.speed_sd))
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the crowd is simulated walker by walker."""
+        return self.individual or bool(self.ramp) or bool(self.arrivals)
+
+    def arrival_times(self, duration: float, pedestrians: float) -> np.ndarray:
+        """(N,) arrival time of every walker, in order [time units].
+
+        Raises:
+            ScenarioError: without a schedule, if ``pedestrians`` is not a whole number.
+        """
+        if self.arrivals:
+            return np.array(self.arrivals, dtype=float)
+        if self.ramp:
+            start, add, every = self.ramp
+            k = np.arange(1, int(math.ceil(duration / every - 1e-9)))
+            times = np.repeat(k * every, int(add))
+            return np.concatenate([np.zeros(int(start)), times])
+        if int(pedestrians) != pedestrians:
+            raise ScenarioError(f"individual walkers need a whole number of pedestrians, got "
+                                f"{pedestrians:g}")
+        return np.zeros(int(pedestrians))
+
+
 @dataclass(frozen=True)
 class RunParams:
     """How long and how finely to simulate.
@@ -337,6 +444,7 @@ _SECTIONS = {
     "surface": SurfaceParams,
     "crowd": CrowdParams,
     "run": RunParams,
+    "walkers": WalkerParams,
 }
 _SURFACE_SUB = {"bridge": BridgeParams, "treadmill": TreadmillParams}
 
@@ -365,6 +473,7 @@ class Scenario:
         surface: ground, bridge or treadmill.
         crowd: N, P, step-frequency spread and seed.
         run: duration, sampling, timestep and engine.
+        walkers: individual walkers and their arrival schedule (off: the paper's P groups).
         name: free label (a preset name, a sweep point).
     """
 
@@ -374,6 +483,7 @@ class Scenario:
     surface: SurfaceParams = field(default_factory=SurfaceParams)
     crowd: CrowdParams = field(default_factory=CrowdParams)
     run: RunParams = field(default_factory=RunParams)
+    walkers: WalkerParams = field(default_factory=WalkerParams)
     name: str = ""
 
     def __post_init__(self):

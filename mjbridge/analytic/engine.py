@@ -10,6 +10,7 @@ import numpy as np
 from mjbridge.analytic import fast
 from mjbridge.analytic import hybrid as hy
 from mjbridge.analytic.setup import CrowdModel, CrowdState, setup
+from mjbridge.errors import ScenarioError
 from mjbridge.params import Scenario
 from mjbridge.result import Fall, Result
 
@@ -163,6 +164,13 @@ def simulate_fast(scenario: Scenario, *, progress: bool = False,
 
 def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
     """Run ``scenario`` on the analytic engine (fast path, or the accurate path if asked)."""
+    if scenario.walkers.enabled:
+        if scenario.run.engine != "analytic":
+            raise ScenarioError(f"individual walkers run on the analytic engine's fast path, "
+                                f"not on {scenario.run.engine!r}")
+        from mjbridge.analytic.individual import simulate_individual
+
+        return simulate_individual(scenario, progress=progress)
     if scenario.run.engine == "accurate":
         from mjbridge.analytic.accurate import simulate_accurate
 

@@ -134,6 +134,20 @@ def _dvel(Y, h, s, kp, kv):
     return d3 * Y[4, kp] / h + d1 * Y[0, kv] + d4 * Y[2, kv] + h * (d2 * Y[1, kv] + d5 * Y[3, kv])
 
 
+@_jit_inline
+def _dacc(Y, h, s, kp, kv):
+    """Acceleration of component ``kp`` on the dense output: the derivative of :func:`_dvel`."""
+    s2 = s * s
+    s3 = s2 * s
+    e3 = 60.0 * (s - 3.0 * s2 + 2.0 * s3)
+    e1 = -36.0 * s + 96.0 * s2 - 60.0 * s3
+    e4 = -24.0 * s + 84.0 * s2 - 60.0 * s3
+    e2 = 1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3
+    e5 = 3.0 * s - 12.0 * s2 + 10.0 * s3
+    return ((e3 * Y[4, kp] / h + e1 * Y[0, kv] + e4 * Y[2, kv]) / h
+            + e2 * Y[1, kv] + e5 * Y[3, kv])
+
+
 @_jit
 def dense_state(t0, h, s, Y, surf, out):
     """The whole state at ``t0 + s h`` from the step's dense output, into ``out``."""

@@ -62,6 +62,7 @@ F_PUSH_LATERAL, F_HEEL_LATERAL, F_EXTRA_POS, F_EXTRA_NEG = range(8, 12)
 NFOOT = 12
 
 _jit = numba.njit(cache=True, fastmath=False)
+_jit_inline = numba.njit(cache=True, fastmath=False, inline="always")
 sense = _jit(_controller.sense)
 plan_step = _jit(_controller.plan)
 nominal_base = _jit(_controller.nominal_base)
@@ -128,22 +129,38 @@ def flow(t, y, foot, mass, surf, dydt, lam):
     dydt[0] = xsd
     dydt[1] = xsdd
     for j in range(p):
-        b = 2 + NB * j
-        rx = y[b] - foot[j, 0] - xs
-        ry = y[b + 1] - foot[j, 1]
-        rz = y[b + 2]
-        vx = y[b + 3] - xsd
-        vy = y[b + 4]
-        vz = y[b + 5]
-        r2 = rx * rx + ry * ry + rz * rz
-        lj = (rz + xsdd * rx - (vx * vx + vy * vy + vz * vz)) / r2
-        lam[j] = lj
-        dydt[b] = y[b + 3]
-        dydt[b + 1] = y[b + 4]
-        dydt[b + 2] = y[b + 5]
-        dydt[b + 3] = lj * rx
-        dydt[b + 4] = lj * ry
-        dydt[b + 5] = lj * rz - 1.0
+        lam[j] = walker_rates(y, 2 + NB * j, foot[j, 0], foot[j, 1], xs, xsd, xsdd, dydt)
+
+
+@_jit_inline
+def walker_rates(y, b, fx, fy, xs, xsd, xsdd, dydt):
+    """Stance equations of the biped whose state starts at ``y[b]``, given the surface motion.
+
+    Writes ``d/dt y[b:b+6]`` to ``dydt[b:b+6]`` and returns the leg force per unit mass per unit
+    length ``lam = (rho_z + Xddot rho_x - |rhodot|^2) / |rho|^2`` (< 0: tension).
+
+    Args:
+        y: state array holding the biped's ``(x, y, z, xdot, ydot, zdot)`` at ``b``.
+        b: offset of the biped in ``y`` and ``dydt``.
+        fx, fy: stance foot, surface frame [l0].
+        xs, xsd, xsdd: surface displacement, velocity and acceleration.
+        dydt: output.
+    """
+    rx = y[b] - fx - xs
+    ry = y[b + 1] - fy
+    rz = y[b + 2]
+    vx = y[b + 3] - xsd
+    vy = y[b + 4]
+    vz = y[b + 5]
+    r2 = rx * rx + ry * ry + rz * rz
+    lj = (rz + xsdd * rx - (vx * vx + vy * vy + vz * vz)) / r2
+    dydt[b] = y[b + 3]
+    dydt[b + 1] = y[b + 4]
+    dydt[b + 2] = y[b + 5]
+    dydt[b + 3] = lj * rx
+    dydt[b + 4] = lj * ry
+    dydt[b + 5] = lj * rz - 1.0
+    return lj
 
 
 # --------------------------------------------------------------------------- guards

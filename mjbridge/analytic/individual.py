@@ -1,0 +1,669 @@
+"""Individual walkers: every pedestrian one biped (P = N), arriving, falling and leaving one by one.
+
+The crowd on the deck is integrated as in :mod:`mjbridge.analytic.fast` (one RK4 step of the
+coupled bridge and walkers on the time grid ``t0 + k h``, quintic dense output, the same flow,
+guards and controller), but a heel strike costs O(1) instead of O(P):
+
+* **the event is one walker's**: walker j's push-off, foot change and heel strike are applied to
+  j alone at the event time. The projection onto every stance leg's constraint needs the other
+  walkers only through one aggregate, the added inertia ``A = sum_i m_i u_ix^2`` (taken at the
+  start of the grid step): after the push-off every other stance leg's rate is
+  ``-dXdot_push u_ix``, so ``dXdot = (m_j u_jx c_j - dXdot_push A') / (M + A' + m_j u_jx^2)``
+  with ``A'`` the others' share -- the exact projection of :func:`hybrid.step_jump` to first
+  order in the constraint drift;
+* **walker j alone is re-integrated** from the event to the end of the grid step (one RK4 step
+  of one walker) against the bridge trajectory of the step's dense output plus its own jump;
+* **the bridge and every other walker take the event's effect at the end of the step**, in one
+  O(P) pass per grid step whatever the number of events: the bridge velocity jump ``D`` at
+  ``te`` moves the bridge by ``D (t1 - te)`` and ``D`` at ``t1``; a stance leg that keeps its
+  length needs ``D u_ix`` along its unit leg ``u_i``, so each other walker takes
+  ``(S_x u_ix u_i, S_v u_ix u_i)`` with ``S_x, S_v`` the step's summed position and velocity
+  corrections. The change of walker j's own leg force on the deck over the rest of the step
+  (new foot) enters ``S_x, S_v`` likewise, integrated with the trapezoid rule over the
+  effective inertia ``M + A``.
+
+The errors this makes against the exact event handling are of order ``(m/M)`` times an event's
+velocity jump times ``h`` per event (the drift of the aggregates and the legs' directions over
+one step); ``tests/test_individual.py`` measures them against :func:`fast.advance`.
+
+A walker who falls steps off the deck at the end of the grid step in which it fell (it is
+recorded with its fall time and reason; the run goes on). Arrivals and departures happen on the
+time grid (:func:`simulate_individual` resumes the compiled core after each).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+
+from mjbridge.analytic import hybrid as hy
+from mjbridge.analytic.fast import (
+    CT_FALL_BIPED,
+    CT_FALL_REASON,
+    CT_MIDSTANCES,
+    CT_RK4,
+    CT_SAMPLE,
+    CT_STATUS,
+    CT_STEPS,
+    EV_FALL_HEIGHT,
+    EV_FALL_TENSION,
+    EV_MID,
+    EV_NONE,
+    NCTR,
+    ST_CAPACITY,
+    ST_DONE,
+    ST_FELL,
+    ST_RUNNING,
+    _candidate,
+    _dacc,
+    _dpos,
+    _dvel,
+    rk4,
+)
+from mjbridge.analytic.hybrid import (
+    BRIDGE,
+    C_MEASURE,
+    C_STEPEND,
+    END_LEG_LENGTH,
+    F_BIPED,
+    F_FOOT_X,
+    F_FOOT_Y,
+    F_HEEL,
+    F_HEEL_LATERAL,
+    F_HEEL_WORK,
+    F_PUSH,
+    F_PUSH_LATERAL,
+    F_PUSH_WORK,
+    F_TIME,
+    FALL_HEIGHT,
+    FALL_HEIGHT_LEVEL,
+    FALL_REACH,
+    FALL_STALLED,
+    FALL_TENSION,
+    G_TIME,
+    MEASURE_MIDSTANCE,
+    MEASURE_STEP_END,
+    NB,
+    NFOOT,
+    S_MASS,
+    STALL_STEPS,
+    SURF_KIND,
+    flow,
+    heel_strike_guard,
+    measure_and_plan,
+    walker_rates,
+)
+from mjbridge.analytic.setup import (
+    CrowdModel,
+    CrowdState,
+    controller_vector,
+    gait_row,
+    initial_state,
+    surface_vector,
+)
+from mjbridge.errors import GaitError, ScenarioError
+from mjbridge.gait import nominal_gait
+from mjbridge.params import Scenario
+from mjbridge.result import Fall, Result
+
+_jit = numba.njit(cache=True, fastmath=False)
+FS_T = 0  # slot of the time in ``fstate``
+
+
+@_jit
+def _leg(w, fx, fy, xs):
+    """Unit leg ``u`` and length of a walker state ``w`` (6,) with foot (fx, fy)."""
+    rx = w[0] - fx - xs
+    ry = w[1] - fy
+    rz = w[2]
+    n = math.sqrt(rx * rx + ry * ry + rz * rz)
+    return rx / n, ry / n, rz / n, n
+
+
+@_jit
+def _walker_rk4(w, fx, fy, te, dt, t0, hs, Y, out, k1, k2, k3, k4, tmp, xs_shift, xsd_shift):
+    """One RK4 step of one walker from ``te`` to ``te + dt`` on the step's bridge trajectory.
+
+    The bridge moves as the step's dense output plus ``xs_shift + xsd_shift (t - te)``.
+    Returns the leg force factor lam at the end.
+    """
+    for i in range(6):
+        tmp[i] = w[i]
+    nodes = (0.0, 0.5, 0.5, 1.0)
+    for st in range(4):
+        tc = te + nodes[st] * dt
+        s = (tc - t0) / hs
+        xs = _dpos(Y, hs, s, 0, 1) + xs_shift + xsd_shift * (tc - te)
+        xsd = _dvel(Y, hs, s, 0, 1) + xsd_shift
+        xsdd = _dacc(Y, hs, s, 0, 1)
+        if st == 0:
+            walker_rates(tmp, 0, fx, fy, xs, xsd, xsdd, k1)
+            for i in range(6):
+                tmp[i] = w[i] + 0.5 * dt * k1[i]
+        elif st == 1:
+            walker_rates(tmp, 0, fx, fy, xs, xsd, xsdd, k2)
+            for i in range(6):
+                tmp[i] = w[i] + 0.5 * dt * k2[i]
+        elif st == 2:
+            walker_rates(tmp, 0, fx, fy, xs, xsd, xsdd, k3)
+            for i in range(6):
+                tmp[i] = w[i] + dt * k3[i]
+        else:
+            walker_rates(tmp, 0, fx, fy, xs, xsd, xsdd, k4)
+    for i in range(6):
+        out[i] = w[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    t1 = te + dt
+    s = (t1 - t0) / hs
+    xs = _dpos(Y, hs, s, 0, 1) + xs_shift + xsd_shift * dt
+    xsd = _dvel(Y, hs, s, 0, 1) + xsd_shift
+    xsdd = _dacc(Y, hs, s, 0, 1)
+    return walker_rates(out, 0, fx, fy, xs, xsd, xsdd, k1), xs
+
+
+@_jit
+def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, ctrl, h, t_stop,
+            sample_dt, samp_t, samp_y, samp_foot, samp_plan, samp_armed, steps, ctr, falls,
+            fall_reason, fall_time):
+    """Integrate the walkers on the deck from ``fstate[0]`` to ``t_stop``, a fall or a full log.
+
+    Arrays as in :func:`mjbridge.analytic.fast.advance`, for the P walkers on the deck only
+    (compact); ``ids`` maps them to walker numbers, which the samples (columns of the whole
+    crowd) and the footstep log use. ``t_stop`` must lie on the time grid of ``h``.
+
+    Args:
+        falls: (P,) int64 output: 1 for each walker (compact index) that fell in the last step.
+        fall_reason: (P,) int64 output: its ``hybrid.FALL_*`` reason.
+        fall_time: (P,) output: its fall time.
+
+    Returns:
+        The status (``ST_DONE``, ``ST_FELL`` after the step in which someone fell, or
+        ``ST_CAPACITY``).
+    """
+    n = y.shape[0]
+    p = mass.shape[0]
+    kind = surf[SURF_KIND]
+    Y = np.empty((5, n))
+    y0 = Y[0]
+    f0 = Y[1]
+    y1 = Y[2]
+    f1 = Y[3]
+    dy = Y[4]
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    lam0 = np.empty(p)
+    lam1 = np.empty(p)
+    lamw = np.empty(p)
+    own_v = np.zeros(p)
+    own_x = np.zeros(p)
+    stepped = np.zeros(p, dtype=np.int64)
+    w = np.empty(6)
+    wout = np.empty(6)
+    a1 = np.empty(6)
+    a2 = np.empty(6)
+    a3 = np.empty(6)
+    a4 = np.empty(6)
+    atmp = np.empty(6)
+    t0 = fstate[FS_T]
+    y0[:] = y
+    measure = ctrl[C_MEASURE]
+    ctr[CT_STATUS] = ST_RUNNING
+    m_deck = surf[S_MASS]
+    quick_scan = measure == MEASURE_MIDSTANCE and ctrl[C_STEPEND] == END_LEG_LENGTH
+    while True:
+        if t0 >= t_stop - 1e-9 * h:
+            ctr[CT_STATUS] = ST_DONE
+            break
+        if ctr[CT_STEPS] + p > steps.shape[0]:
+            ctr[CT_STATUS] = ST_CAPACITY
+            break
+        # samples on the grid: the state at the start of the step
+        k = ctr[CT_SAMPLE]
+        if k < samp_t.shape[0] and k * sample_dt <= t0 + 1e-9 * h:
+            samp_t[k] = k * sample_dt
+            samp_y[k, 0] = y0[0]
+            samp_y[k, 1] = y0[1]
+            for j in range(p):
+                b = 2 + NB * j
+                c = 2 + NB * ids[j]
+                for q in range(NB):
+                    samp_y[k, c + q] = y0[b + q]
+                samp_foot[k, ids[j], 0] = foot[j, 0]
+                samp_foot[k, ids[j], 1] = foot[j, 1]
+                samp_plan[k, ids[j], 0] = plan[j, 0]
+                samp_plan[k, ids[j], 1] = plan[j, 1]
+                samp_armed[k, ids[j]] = armed[j]
+            ctr[CT_SAMPLE] = k + 1
+        hs = min(h, t_stop - t0)
+        t1 = t0 + hs
+        flow(t0, y0, foot, mass, surf, f0, lam0)
+        rk4(t0, y0, f0, hs, foot, mass, surf, y1, dy, k2, k3, k4, tmp, lamw)
+        flow(t1, y1, foot, mass, surf, f1, lam1)
+        ctr[CT_RK4] += 1
+        # the other walkers' added inertia, at the start of the step
+        added = 0.0
+        if kind == BRIDGE:
+            for j in range(p):
+                b = 2 + NB * j
+                rx = y0[b] - foot[j, 0] - y0[0]
+                ry = y0[b + 1] - foot[j, 1]
+                rz = y0[b + 2]
+                added += mass[j] * rx * rx / (rx * rx + ry * ry + rz * rz)
+        s_v = 0.0
+        s_x = 0.0
+        nfell = 0
+        for j in range(p):
+            s_lo = 0.0
+            b = 2 + NB * j
+            if quick_scan:
+                # The guards' values at both ends of the step, as _candidate tests them: no
+                # sign there, no event this step (a call per walker and step would cost more
+                # than the step's integration).
+                maybe = (Y[0, b + 2] <= FALL_HEIGHT_LEVEL or Y[2, b + 2] <= FALL_HEIGHT_LEVEL
+                         or lam0[j] < 0.0 or lam1[j] < 0.0)
+                if not maybe and armed[j] == 0:
+                    maybe = Y[0, b + 1] - foot[j, 1] <= 0.0 < Y[2, b + 1] - foot[j, 1]
+                elif not maybe:
+                    xa = Y[0, 0] if kind == BRIDGE else 0.0
+                    xb = Y[2, 0] if kind == BRIDGE else 0.0
+                    maybe = (heel_strike_guard(Y[0, b], Y[0, b + 1], Y[0, b + 2], xa, plan[j, 0],
+                                               plan[j, 1]) <= 0.0
+                             or heel_strike_guard(Y[2, b], Y[2, b + 1], Y[2, b + 2], xb,
+                                                  plan[j, 0], plan[j, 1]) <= 0.0)
+                if not maybe:
+                    continue
+            while True:
+                s, ev = _candidate(j, s_lo, t0, hs, Y, lam0, lam1, foot, plan, armed, t_hs,
+                                   gait, surf, ctrl)
+                if ev == EV_NONE or s > 1.0:
+                    break
+                te = t0 + s * hs
+                xs = _dpos(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+                xsd = _dvel(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+                if ev == EV_MID:
+                    measure_and_plan(j, _dpos(Y, hs, s, b, b + 3), _dpos(Y, hs, s, b + 1, b + 4),
+                                     _dvel(Y, hs, s, b, b + 3), _dvel(Y, hs, s, b + 1, b + 4),
+                                     xs, xsd, foot, line_x, gait, ctrl, plan)
+                    armed[j] = 1
+                    s_lo = s
+                    ctr[CT_MIDSTANCES] += 1
+                    continue
+                if ev == EV_FALL_HEIGHT or ev == EV_FALL_TENSION:
+                    fall_time[j] = te
+                    falls[j] = 1
+                    fall_reason[j] = FALL_HEIGHT if ev == EV_FALL_HEIGHT else FALL_TENSION
+                    nfell += 1
+                    break
+                # EV_HEEL: walker j steps at te
+                for q in range(3):
+                    w[q] = _dpos(Y, hs, s, b + q, b + q + 3)
+                    w[q + 3] = _dvel(Y, hs, s, b + q, b + q + 3)
+                if measure == MEASURE_STEP_END:
+                    measure_and_plan(j, w[0], w[1], w[3], w[4], xs, xsd, foot, line_x, gait,
+                                     ctrl, plan)
+                fx0 = foot[j, 0]
+                fy0 = foot[j, 1]
+                xsdd = _dacc(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+                lam_old = walker_rates(w, 0, fx0, fy0, xs, xsd, xsdd, a1)
+                f_old_te = -mass[j] * lam_old * (w[0] - fx0 - xs)
+                # a. push-off along the old leg
+                ux, uy, uz, _ = _leg(w, fx0, fy0, xs)
+                c_before = ux * (w[3] - xsd) + uy * w[4] + uz * w[5]
+                push = plan[j, 2]
+                w[3] += push * ux
+                w[4] += push * uy
+                w[5] += push * uz
+                d_push = 0.0
+                if kind == BRIDGE:
+                    d_push = -mass[j] * push * ux / m_deck
+                c_after = ux * (w[3] - xsd - d_push) + uy * w[4] + uz * w[5]
+                row = ctr[CT_STEPS]
+                steps[row, F_TIME] = te
+                steps[row, F_BIPED] = ids[j]
+                steps[row, F_PUSH] = push
+                steps[row, F_PUSH_WORK] = push * 0.5 * (c_before + c_after)
+                steps[row, F_PUSH_LATERAL] = -mass[j] * push * ux
+                # b. the planned foot becomes the stance foot
+                foot[j, 0] = plan[j, 0]
+                foot[j, 1] = plan[j, 1]
+                steps[row, F_FOOT_X] = plan[j, 0]
+                steps[row, F_FOOT_Y] = plan[j, 1]
+                # c. heel strike: the new leg's rate and every other stance leg's rate zero
+                ux, uy, uz, longest = _leg(w, foot[j, 0], foot[j, 1], xs)
+                c = ux * (w[3] - xsd - d_push) + uy * w[4] + uz * w[5]
+                jump = 0.0
+                if kind == BRIDGE:
+                    others = added - mass[j] * (y0[b] - fx0 - y0[0]) ** 2 / (
+                        (y0[b] - fx0 - y0[0]) ** 2 + (y0[b + 1] - fy0) ** 2 + y0[b + 2] ** 2)
+                    d_proj = ((mass[j] * ux * c - d_push * others)
+                              / (m_deck + others + mass[j] * ux * ux))
+                    jump = d_push + d_proj
+                    dv = d_proj * ux - c
+                else:
+                    dv = -c
+                w[3] += dv * ux
+                w[4] += dv * uy
+                w[5] += dv * uz
+                steps[row, F_HEEL] = dv
+                steps[row, F_HEEL_WORK] = 0.5 * dv * c
+                steps[row, F_HEEL_LATERAL] = -mass[j] * dv * ux
+                ctr[CT_STEPS] += 1
+                armed[j] = 0
+                t_hs[j] = te
+                if ctrl[C_STEPEND] != END_LEG_LENGTH and longest > 1.0 + 1e-9:
+                    fall_time[j] = te
+                    falls[j] = 1
+                    fall_reason[j] = FALL_REACH
+                    nfell += 1
+                # walker j alone from te to the end of the step, with its own jump of the bridge
+                dt = t1 - te
+                f_new_te = 0.0
+                if kind == BRIDGE:
+                    lam_new = walker_rates(w, 0, foot[j, 0], foot[j, 1], xs, xsd + jump, xsdd, a1)
+                    f_new_te = -mass[j] * lam_new * (w[0] - foot[j, 0] - xs)
+                if dt > 0.0:
+                    lam_end, xs1 = _walker_rk4(w, foot[j, 0], foot[j, 1], te, dt, t0, hs, Y, wout,
+                                               a1, a2, a3, a4, atmp, 0.0, jump)
+                else:
+                    for q in range(6):
+                        wout[q] = w[q]
+                    lam_end = lam_new if kind == BRIDGE else 0.0
+                    xs1 = xs
+                for q in range(6):
+                    y1[b + q] = wout[q]
+                if kind == BRIDGE:
+                    # j's leg force on the deck over the rest of the step: new foot minus old
+                    f_new_t1 = -mass[j] * lam_end * (wout[0] - foot[j, 0] - xs1)
+                    f_old_t1 = -mass[j] * lam1[j] * (Y[2, b] - fx0 - Y[2, 0])
+                    inertia = m_deck + added
+                    df0 = f_new_te - f_old_te
+                    df1 = f_new_t1 - f_old_t1
+                    s_v += jump + 0.5 * dt * (df0 + df1) / inertia
+                    s_x += jump * dt + dt * dt * (df0 / 3.0 + df1 / 6.0) / inertia
+                    own_v[j] = jump
+                    own_x[j] = jump * dt
+                    stepped[j] = 1
+                break
+        # the bridge and every stance leg take the step's corrections
+        if kind == BRIDGE and (s_v != 0.0 or s_x != 0.0):
+            for j in range(p):
+                b = 2 + NB * j
+                cv = s_v
+                cx = s_x
+                if stepped[j] == 1:
+                    cv -= own_v[j]
+                    cx -= own_x[j]
+                    stepped[j] = 0
+                rx = y1[b] - foot[j, 0] - y1[0]
+                ry = y1[b + 1] - foot[j, 1]
+                rz = y1[b + 2]
+                r2 = rx * rx + ry * ry + rz * rz
+                fx_ = rx / r2
+                y1[b] += cx * fx_ * rx
+                y1[b + 1] += cx * fx_ * ry
+                y1[b + 2] += cx * fx_ * rz
+                y1[b + 3] += cv * fx_ * rx
+                y1[b + 4] += cv * fx_ * ry
+                y1[b + 5] += cv * fx_ * rz
+            y1[0] += s_x
+            y1[1] += s_v
+        else:
+            for j in range(p):
+                stepped[j] = 0
+        t0 = t1
+        y0[:] = y1
+        for j in range(p):
+            if t0 - t_hs[j] > STALL_STEPS * gait[j, G_TIME] and falls[j] == 0:
+                fall_time[j] = t0
+                falls[j] = 1
+                fall_reason[j] = FALL_STALLED
+                nfell += 1
+        if nfell > 0:
+            ctr[CT_STATUS] = ST_FELL
+            ctr[CT_FALL_BIPED] = nfell
+            ctr[CT_FALL_REASON] = 0
+            break
+    fstate[FS_T] = t0
+    y[:] = y0
+    return ctr[CT_STATUS]
+
+
+# --------------------------------------------------------------------------- the crowd
+# Memory the sample arrays may take before a run is refused (raise run.sample_interval).
+MAX_SAMPLE_BYTES = 6 * 2**30
+# Walking lines of individual walkers wrap over this many lanes (a lateral offset does not change
+# the dynamics; it only spreads the crowd for viewing).
+LANES = 16
+
+
+def draw_walkers(scenario: Scenario, rng: np.random.Generator) -> tuple[CrowdModel, np.ndarray]:
+    """The individual walkers of ``scenario``: their model arrays and arrival times.
+
+    Draws, in this order from ``rng``: step frequencies, masses, speeds (normal, the spreads of
+    :class:`~mjbridge.params.WalkerParams`), then (in :func:`simulate_individual`) the phases.
+
+    Raises:
+        GaitError: if a walker's drawn frequency and speed admit no gait.
+        ScenarioError: if a drawn mass is not positive.
+    """
+    wp = scenario.walkers
+    arrivals = wp.arrival_times(scenario.run.duration, scenario.crowd.pedestrians)
+    n = arrivals.size
+    if n == 0:
+        raise ScenarioError("the walker schedule brings nobody onto the deck")
+    freqs = scenario.biped.step_frequency + wp.frequency_sd * rng.standard_normal(n)
+    masses = scenario.biped.pedestrian_mass + wp.mass_sd * rng.standard_normal(n)
+    speeds = scenario.biped.speed + wp.speed_sd * rng.standard_normal(n)
+    if np.any(masses <= 0.0):
+        raise ScenarioError("a walker drew a non-positive mass; lower walkers.mass_sd")
+    gaits = []
+    for k in range(n):
+        try:
+            gaits.append(nominal_gait(float(speeds[k]), float(freqs[k])))
+        except GaitError as exc:
+            raise GaitError(f"walker {k} (step frequency {freqs[k]:.4g}, speed "
+                            f"{speeds[k]:.4g}): {exc}") from None
+    gait = np.stack([gait_row(g, scenario.controller.measure_at) for g in gaits])
+    lanes = (np.arange(n) % LANES - 0.5 * (min(n, LANES) - 1)) * scenario.crowd.lane_spacing
+    model = CrowdModel(mass=masses, line_x=lanes.astype(float), gait=gait,
+                       surf=surface_vector(scenario), ctrl=controller_vector(scenario),
+                       gaits=gaits)
+    return model, arrivals
+
+
+def _grid(t: float, h: float) -> float:
+    """The first grid time at or after ``t``."""
+    return math.ceil(t / h - 1e-9) * h
+
+
+class _Deck:
+    """The walkers on the deck, compact (capacity P), and the bookkeeping of who is where."""
+
+    def __init__(self, model: CrowdModel, template: CrowdState):
+        p = model.groups
+        self.model = model
+        self.template = template
+        self.n = 0
+        self.y = np.zeros(2 + NB * p)
+        self.y[:2] = template.y[:2]
+        self.foot = np.zeros((p, 2))
+        self.plan = np.zeros((p, 3))
+        self.armed = np.zeros(p, dtype=np.int64)
+        self.t_hs = np.zeros(p)
+        self.ids = np.zeros(p, dtype=np.int64)
+        self.mass = np.zeros(p)
+        self.line_x = np.zeros(p)
+        self.gait = np.zeros((p, hy.NGAIT))
+
+    def add(self, k: int, t: float) -> None:
+        """Walker ``k`` steps onto the deck at ``t`` at its drawn phase, on its walking line."""
+        i = self.n
+        b, bk = 2 + NB * i, 2 + NB * k
+        tp = self.template
+        self.y[b:b + NB] = tp.y[bk:bk + NB]
+        self.y[b] = self.model.line_x[k] + self.y[0]  # above its foot, wherever the deck is
+        self.y[b + 3] = 0.0
+        self.foot[i] = tp.foot[k]
+        self.plan[i] = tp.plan[k]
+        self.armed[i] = tp.armed[k]
+        self.t_hs[i] = tp.t_hs[k] + t
+        self.ids[i] = k
+        self.mass[i] = self.model.mass[k]
+        self.line_x[i] = self.model.line_x[k]
+        self.gait[i] = self.model.gait[k]
+        self.n += 1
+
+    def remove(self, keep: np.ndarray) -> None:
+        """Keep only the compact walkers where ``keep`` (first ``n`` entries) is true."""
+        n = self.n
+        idx = np.flatnonzero(keep[:n])
+        m = idx.size
+        body = self.y[2:2 + NB * n].reshape(n, NB)[idx].ravel()
+        self.y[2:2 + NB * m] = body
+        for name in ("foot", "plan", "armed", "t_hs", "ids", "mass", "line_x", "gait"):
+            arr = getattr(self, name)
+            arr[:m] = arr[:n][idx]
+        self.n = m
+
+    def views(self):
+        n = self.n
+        return (self.y[:2 + NB * n], self.foot[:n], self.plan[:n], self.armed[:n],
+                self.t_hs[:n], self.ids[:n], self.mass[:n], self.line_x[:n], self.gait[:n])
+
+
+def simulate_individual(scenario: Scenario, *, progress: bool = False,
+                        model: CrowdModel | None = None, state: CrowdState | None = None,
+                        arrivals: np.ndarray | None = None) -> Result:
+    """Run a crowd of individual walkers (``scenario.walkers``) on the analytic engine.
+
+    Args:
+        scenario: what to run.
+        progress: a progress bar on stderr.
+        model, state, arrivals: walkers, their state at their arrival (time measured from it;
+            the bridge's from t = 0) and arrival times, instead of the scenario's draws (e.g. a
+            P-group model, to compare with the exact event handling of :mod:`fast`).
+    """
+    h = scenario.run.timestep
+    duration = scenario.run.duration
+    dt = scenario.run.sample_interval
+    if abs(dt / h - round(dt / h)) > 1e-6:
+        raise ScenarioError(f"individual walkers are sampled on the time grid: run.sample_interval "
+                            f"({dt:g}) must be a whole multiple of run.timestep ({h:g})")
+    if scenario.surface.kind == "treadmill":
+        raise ScenarioError("individual walkers run on the bridge or on rigid ground, not on "
+                            "the treadmill")
+    rng = scenario.rng()
+    if model is None:
+        model, arrivals = draw_walkers(scenario, rng)
+        state = initial_state(scenario, model, rng)
+    p = model.groups
+    n_samples = int(math.floor(duration / dt + 1e-9)) + 1
+    on_deck = np.clip(duration - arrivals, 0.0, None)
+    f_max = model.gait[:, hy.G_TIME]
+    capacity = int(np.sum(on_deck / f_max) * 1.1) + 8 * p + 64
+    need = n_samples * ((2 + NB * p) * 8 + p * 40) + capacity * NFOOT * 8
+    if need > MAX_SAMPLE_BYTES:
+        raise ScenarioError(f"the samples of {p} walkers over {duration:g} time units every "
+                            f"{dt:g} would take {need / 2**30:.1f} GiB; raise "
+                            "run.sample_interval")
+    samp_t = np.zeros(n_samples)
+    samp_y = np.full((n_samples, 2 + NB * p), np.nan)
+    samp_foot = np.full((n_samples, p, 2), np.nan)
+    samp_plan = np.full((n_samples, p, 2), np.nan)
+    samp_armed = np.zeros((n_samples, p), dtype=np.int64)
+    steps = np.zeros((capacity, NFOOT))
+    ctr = np.zeros(NCTR, dtype=np.int64)
+    deck = _Deck(model, state)
+    arrive_at = np.array([_grid(a, h) for a in arrivals])
+    departures = [_grid(d, h) for d in scenario.walkers.departures]
+    order = np.argsort(arrive_at, kind="stable")
+    next_arrival = 0
+    next_departure = 0
+    queue: list[int] = []  # walkers on the deck, in the order they came
+    falls: list[Fall] = []
+    departed: list[list[float]] = []
+    fell = np.zeros(p, dtype=np.int64)
+    reason = np.zeros(p, dtype=np.int64)
+    fall_t = np.zeros(p)
+    fstate = np.zeros(2)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(duration), unit="t", desc="simulate", leave=False, disable=None)
+    start = time.perf_counter()
+    t = 0.0
+    while True:
+        while next_arrival < p and arrive_at[order[next_arrival]] <= t + 1e-9 * h:
+            k = int(order[next_arrival])
+            deck.add(k, t)
+            queue.append(k)
+            next_arrival += 1
+        while next_departure < len(departures) and departures[next_departure] <= t + 1e-9 * h:
+            next_departure += 1
+            if queue:
+                k = queue.pop(0)
+                departed.append([k, t])
+                deck.remove(deck.ids[:deck.n] != k)
+        if t >= duration - 1e-9 * h:
+            break
+        t_stop = duration
+        if next_arrival < p:
+            t_stop = min(t_stop, arrive_at[order[next_arrival]])
+        if next_departure < len(departures):
+            t_stop = min(t_stop, departures[next_departure])
+        if progress:
+            t_stop = min(t_stop, _grid(t + max(duration / 50.0, 20.0), h))
+        fstate[0] = t
+        status = advance(fstate, *deck.views()[:6], deck.mass[:deck.n], deck.line_x[:deck.n],
+                         deck.gait[:deck.n], model.surf, model.ctrl, h, t_stop, dt, samp_t,
+                         samp_y, samp_foot, samp_plan, samp_armed, steps, ctr, fell[:deck.n],
+                         reason[:deck.n], fall_t[:deck.n])
+        t = float(fstate[0])
+        if status == ST_CAPACITY:
+            steps = np.concatenate([steps, np.zeros_like(steps)])
+            continue
+        if status == ST_FELL:
+            gone = np.flatnonzero(fell[:deck.n])
+            for i in gone:
+                k = int(deck.ids[i])
+                falls.append(Fall(k, float(fall_t[i]), hy.FALL_REASONS[int(reason[i])]))
+                queue.remove(k)
+            deck.remove(fell[:deck.n] == 0)
+            fell[:] = 0
+        if bar is not None:
+            bar.n = round(t)
+            bar.refresh()
+    wall = time.perf_counter() - start
+    if bar is not None:
+        bar.close()
+    k = int(ctr[CT_SAMPLE])
+    y_full = np.full(2 + NB * p, np.nan)
+    y_full[:2] = deck.y[:2]
+    for i in range(deck.n):
+        c = 2 + NB * int(deck.ids[i])
+        y_full[c:c + NB] = deck.y[2 + NB * i:2 + NB * (i + 1)]
+    if k < n_samples and k * dt <= t + 1e-9:
+        samp_t[k] = k * dt
+        samp_y[k] = y_full
+        ids = deck.ids[:deck.n]
+        samp_foot[k, ids] = deck.foot[:deck.n]
+        samp_plan[k, ids] = deck.plan[:deck.n, :2]
+        samp_armed[k, ids] = deck.armed[:deck.n]
+        k += 1
+    falls.sort(key=lambda f: (f.time, f.biped))
+    stats = {"rk4_steps": int(ctr[CT_RK4]), "midstance_events": int(ctr[CT_MIDSTANCES]),
+             "footsteps": int(ctr[CT_STEPS]), "timestep": h, "walkers": p,
+             "departed": departed, "coupling": "individual"}
+    return Result(
+        scenario=scenario, engine="analytic", t=samp_t[:k].copy(), bridge_x=samp_y[:k, 0].copy(),
+        bridge_v=samp_y[:k, 1].copy(), body=samp_y[:k, 2:].reshape(k, p, NB),
+        foot=samp_foot[:k], next_foot=samp_plan[:k], planned=samp_armed[:k].astype(bool),
+        footsteps=steps[:int(ctr[CT_STEPS])].copy(),
+        step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
+        masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=np.zeros((p, 2)),
+        falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats)
