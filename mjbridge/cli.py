@@ -34,6 +34,18 @@ def _gains(text: str) -> tuple[float, float, float, float]:
     return values
 
 
+def _ramp(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise argparse.ArgumentTypeError(
+            f"ramp must be three numbers START,ADD,EVERY; got {text!r}")
+    return values
+
+
 def _add_model_options(p: argparse.ArgumentParser, *, crowd: bool) -> None:
     g = p.add_argument_group("scenario")
     g.add_argument("--scenario", type=Path, help="scenario file (.toml or .json)")
@@ -62,6 +74,11 @@ def _add_model_options(p: argparse.ArgumentParser, *, crowd: bool) -> None:
         g.add_argument("--frequency-sd", type=float, help="s.d. of step frequencies")
         g.add_argument("--sample-interval", type=float, help="output sampling [time units]")
         g.add_argument("--initial-displacement", type=float, help="bridge X(0) [l0]")
+        g.add_argument("--ramp", type=_ramp, metavar="START,ADD,EVERY",
+                       help="individual walkers arriving: START at t = 0, ADD more every EVERY "
+                            "time units")
+        g.add_argument("--individual", action="store_true", default=None,
+                       help="simulate every pedestrian as its own walker (P = N)")
 
 
 _OPTION_MAP = {
@@ -86,6 +103,8 @@ _OPTION_MAP = {
     "velocity_weight": "controller.velocity_weight",
     "foot_reference": "controller.foot_reference",
     "step_end": "controller.step_end",
+    "ramp": "walkers.ramp",
+    "individual": "walkers.individual",
 }
 
 
@@ -134,8 +153,9 @@ def _cmd_simulate(args) -> int:
     report = {
         "engine": result.engine,
         "surface": scenario.surface.kind,
-        "pedestrians": scenario.crowd.pedestrians,
-        "groups": scenario.crowd.groups,
+        "pedestrians": (result.groups if scenario.walkers.enabled
+                        else scenario.crowd.pedestrians),
+        "groups": result.groups,
         "duration": scenario.run.duration,
         "seed": scenario.crowd.seed,
         "step_frequency": scenario.biped.step_frequency,
@@ -150,6 +170,9 @@ def _cmd_simulate(args) -> int:
         "fallen": s["fallen"],
         "end_time": s["end_time"],
         "footsteps": s["footsteps"],
+        "pedestrians_final": s["pedestrians_final"],
+        "onset_pedestrians": s["onset_pedestrians"],
+        "onset_time": s["onset_time"],
         "wall_seconds": wall,
         "out": str(args.out) if args.out is not None else None,
     }
@@ -165,6 +188,12 @@ def _cmd_simulate(args) -> int:
     if result.falls:
         for f in result.falls:
             print(f"biped {f.biped} fell at t = {f.time:.3f} ({f.reason})")
+    if scenario.walkers.enabled:
+        onset = ("no onset" if report["onset_time"] is None else
+                 f"onset of sustained growth at t = {report['onset_time']:g} with "
+                 f"{report['onset_pedestrians']:g} pedestrians on the deck")
+        print(f"individual walkers: {report['pedestrians_final']:g} on the deck at the end; "
+              f"{onset}")
     print(f"bridge RMS (final 200) = {report['bridge_rms']:.5g} l0, regime: {report['regime']}, "
           f"dominant frequency {report['dominant_frequency']:.4f} per time unit")
     print(f"order parameter: final {report['order_parameter']:.3f}, "

@@ -304,10 +304,14 @@ WALKER_FREQUENCY_SD = 0.02
 WALKER_SPEED_SD = 0.0
 
 
+def _numbers(name: str, values: Any) -> tuple[float, ...]:
+    if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__iter__"):
+        raise ScenarioError(f"{name} must be a list of numbers, got {values!r}")
+    return tuple(_non_negative(f"{name}[{i}]", v) for i, v in enumerate(values))
+
+
 def _times(name: str, values: Any) -> tuple[float, ...]:
-    if isinstance(values, (str, bytes)) or not hasattr(values, "__iter__"):
-        raise ScenarioError(f"{name} must be a list of times, got {values!r}")
-    out = tuple(_non_negative(f"{name}[{i}]", v) for i, v in enumerate(values))
+    out = _numbers(name, values)
     if any(b < a for a, b in zip(out, out[1:], strict=False)):
         raise ScenarioError(f"{name} must be in increasing order")
     return out
@@ -351,7 +355,7 @@ class WalkerParams:
         if not isinstance(self.individual, bool):
             raise ScenarioError(f"walkers.individual must be true or false, got "
                                 f"{self.individual!r}")
-        ramp = _times("walkers.ramp", self.ramp) if len(self.ramp) else ()
+        ramp = _numbers("walkers.ramp", self.ramp)
         if ramp:
             if len(ramp) != 3:
                 raise ScenarioError("walkers.ramp must be three numbers start, add, every")

@@ -38,6 +38,74 @@ def _window(result: Result, window: float) -> np.ndarray:
     return t >= t[-1] - window - 1e-9
 
 
+# Onset of sustained growth (crowds that grow during the run; any run), on the bridge's envelope
+# A(t) = sqrt(X^2 + (Xdot / omega_b)^2), exact for harmonic motion at the natural frequency and
+# independent of the sampling:
+#   L(t) = mean of log A over the trailing ONSET_SMOOTH time units (~20 bridge periods);
+#   growth rate sigma(t) = (L(t) - L(t - ONSET_SMOOTH)) / ONSET_SMOOTH;
+#   a growth stretch is a maximal interval with sigma > 0; the onset is the start of the first
+#   stretch that lasts ONSET_SUSTAIN time units and over which L rises by log(ONSET_GROWTH)
+#   (a tenfold amplitude): sigma turns positive as soon as log A starts to rise from a flat
+#   level. Kicks (a walker stepping off) and decaying transients give short stretches or no
+#   tenfold rise, and are not onsets. None when no stretch qualifies.
+ONSET_SMOOTH = 60.0
+ONSET_SUSTAIN = 300.0
+ONSET_GROWTH = 10.0
+
+
+def envelope(result: Result) -> np.ndarray:
+    """(S,) amplitude of the bridge's oscillation, sqrt(X^2 + (Xdot/omega_b)^2) [l0]."""
+    b = result.scenario.surface.bridge
+    omega = math.sqrt(b.stiffness / b.mass) if b.stiffness > 0.0 else 1.0
+    return np.sqrt(result.bridge_x**2 + (result.bridge_v / omega) ** 2)
+
+
+def crowd_size(result: Result) -> np.ndarray:
+    """(S,) pedestrians on the deck at each sample: N for P groups; walkers on it otherwise."""
+    if not result.scenario.walkers.enabled:
+        return np.full(result.t.shape, float(result.scenario.crowd.pedestrians))
+    return np.sum(np.isfinite(result.body[:, :, 0]), axis=1).astype(float)
+
+
+def onset(result: Result) -> dict:
+    """Start of sustained growth of the bridge amplitude (rule above).
+
+    Returns:
+        ``{"onset_time", "onset_pedestrians"}`` (None when there is no onset), the time [time
+        units] and the crowd size on the deck then [pedestrians].
+    """
+    none = {"onset_time": None, "onset_pedestrians": None}
+    if result.scenario.surface.kind != "bridge" or result.t.size < 3:
+        return none
+    dt = result.scenario.run.sample_interval
+    k = max(int(round(ONSET_SMOOTH / dt)), 1)
+    a = envelope(result)
+    if a.size < 2 * k + 1:
+        return none
+    log_a = np.log(np.maximum(a, 1e-300))
+    c = np.concatenate([[0.0], np.cumsum(log_a)])
+    smooth = np.full(a.shape, np.nan)
+    smooth[k - 1:] = (c[k:] - c[:-k]) / k
+    rate = np.full(a.shape, np.nan)
+    rate[2 * k - 1:] = smooth[2 * k - 1:] - smooth[k - 1:-k]
+    growing = rate > 0.0
+    i = 0
+    n = a.size
+    need = int(round(ONSET_SUSTAIN / dt))
+    while i < n:
+        if not growing[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and growing[j]:
+            j += 1
+        if j - i >= need and smooth[j - 1] - smooth[i] >= math.log(ONSET_GROWTH):
+            return {"onset_time": float(result.t[i]),
+                    "onset_pedestrians": float(crowd_size(result)[i])}
+        i = j
+    return none
+
+
 def phases(result: Result) -> np.ndarray:
     """(S, P) step phase of each biped, 2 pi (y - yf) / d [rad] (paper SI S6, eq. 12)."""
     y_rel = result.body[:, :, 1] - result.foot[:, :, 1]
@@ -46,7 +114,14 @@ def phases(result: Result) -> np.ndarray:
 
 def order_parameter(result: Result) -> np.ndarray:
     """(S,) Kuramoto order parameter r(t) = |mean_j exp(i phi_j)| (paper SI S6, eq. 13)."""
-    return np.abs(np.exp(1j * phases(result)).mean(axis=1))
+    z = np.exp(1j * phases(result))
+    if not result.scenario.walkers.enabled:
+        return np.abs(z.mean(axis=1))
+    on = np.isfinite(z)  # individual walkers: those on the deck
+    count = on.sum(axis=1)
+    total = np.where(on, z, 0.0).sum(axis=1)
+    return np.abs(np.divide(total, count, out=np.full(total.shape, np.nan, complex),
+                            where=count > 0))
 
 
 def steady_rms(result: Result, window: float = STEADY_WINDOW) -> float:
@@ -73,7 +148,7 @@ def orbit_peaks(result: Result, window: float = ORBIT_WINDOW) -> np.ndarray:
 
 def classify_regime(result: Result) -> str:
     """``rest``, ``multi-frequency``, ``periodic`` (thresholds above) or ``fell``."""
-    if result.falls:
+    if result.falls and not result.scenario.walkers.enabled:  # a walker stepping off ends nothing
         return "fell"
     if result.scenario.surface.kind != "bridge":
         return "rest" if steady_rms(result) < REST_RMS else "multi-frequency"
@@ -127,6 +202,8 @@ def step_widths(result: Result) -> tuple[np.ndarray, np.ndarray]:
         if rows.size == 0:
             continue
         first = result.foot[0, j, 0] if result.foot.shape[0] else result.line_x[j]
+        if not math.isfinite(first):  # a walker who arrived later starts on its walking line
+            first = result.line_x[j]
         xs = np.concatenate([[first], rows[:, 2]])
         times.append(rows[:, 0])
         widths.append(np.abs(np.diff(xs)))
@@ -165,4 +242,7 @@ def summary(result: Result) -> dict:
         "end_time": result.end_time,
         "footsteps": int(result.footsteps.shape[0]),
     }
+    size = crowd_size(result)
+    out["pedestrians_final"] = float(size[-1]) if size.size else math.nan
+    out.update(onset(result))
     return out
