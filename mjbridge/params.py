@@ -528,8 +528,11 @@ class Scenario:
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict of every setting (JSON and TOML serialisable)."""
-        return dataclasses.asdict(self)
+        """Plain nested dict of every setting (JSON and TOML serialisable; lists, not tuples)."""
+        data = dataclasses.asdict(self)
+        data["walkers"] = {k: list(v) if isinstance(v, tuple) else v
+                           for k, v in data["walkers"].items()}
+        return data
 
     @classmethod
     def from_dict(cls, data: Any) -> Scenario:

@@ -171,7 +171,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
 
     Arrays as in :func:`mjbridge.analytic.fast.advance`, for the P walkers on the deck only
     (compact); ``ids`` maps them to walker numbers, which the samples (columns of the whole
-    crowd) and the footstep log use. ``t_stop`` must lie on the time grid of ``h``.
+    crowd) and the footstep log use. ``fstate[0]`` and ``t_stop`` lie on the time grid of ``h``
+    and ``sample_dt`` is a whole number of grid steps.
 
     Args:
         falls: (P,) int64 output: 1 for each walker (compact index) that fell in the last step.
@@ -201,6 +202,11 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
     own_v = np.zeros(p)
     own_x = np.zeros(p)
     stepped = np.zeros(p, dtype=np.int64)
+    mid_j = np.zeros(p, dtype=np.int64)  # the step's mid-stance events: walker, fraction
+    mid_s = np.zeros(p)
+    hs_t = np.zeros(p)  # the step's heel strikes: time, bridge jump, rate of its force change
+    hs_jump = np.zeros(p)
+    hs_rate = np.zeros(p)
     w = np.empty(6)
     wout = np.empty(6)
     a1 = np.empty(6)
@@ -208,14 +214,18 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
     a3 = np.empty(6)
     a4 = np.empty(6)
     atmp = np.empty(6)
-    t0 = fstate[FS_T]
+    # time on the grid by an integer count, so that samples and stops never drift off it
+    gi = int(round(fstate[FS_T] / h))
+    gi_stop = int(round(t_stop / h))
+    every = max(int(round(sample_dt / h)), 1)
+    t0 = gi * h
     y0[:] = y
     measure = ctrl[C_MEASURE]
     ctr[CT_STATUS] = ST_RUNNING
     m_deck = surf[S_MASS]
     quick_scan = measure == MEASURE_MIDSTANCE and ctrl[C_STEPEND] == END_LEG_LENGTH
     while True:
-        if t0 >= t_stop - 1e-9 * h:
+        if gi >= gi_stop:
             ctr[CT_STATUS] = ST_DONE
             break
         if ctr[CT_STEPS] + p > steps.shape[0]:
@@ -223,7 +233,7 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
             break
         # samples on the grid: the state at the start of the step
         k = ctr[CT_SAMPLE]
-        if k < samp_t.shape[0] and k * sample_dt <= t0 + 1e-9 * h:
+        if k < samp_t.shape[0] and k * every <= gi:
             samp_t[k] = k * sample_dt
             samp_y[k, 0] = y0[0]
             samp_y[k, 1] = y0[1]
@@ -238,8 +248,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 samp_plan[k, ids[j], 1] = plan[j, 1]
                 samp_armed[k, ids[j]] = armed[j]
             ctr[CT_SAMPLE] = k + 1
-        hs = min(h, t_stop - t0)
-        t1 = t0 + hs
+        hs = h
+        t1 = (gi + 1) * h
         flow(t0, y0, foot, mass, surf, f0, lam0)
         rk4(t0, y0, f0, hs, foot, mass, surf, y1, dy, k2, k3, k4, tmp, lamw)
         flow(t1, y1, foot, mass, surf, f1, lam1)
@@ -256,6 +266,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
         s_v = 0.0
         s_x = 0.0
         nfell = 0
+        nmid = 0
+        nheel = 0
         for j in range(p):
             s_lo = 0.0
             b = 2 + NB * j
@@ -284,14 +296,11 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 te = t0 + s * hs
                 xs = _dpos(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
                 xsd = _dvel(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
-                if ev == EV_MID:
-                    measure_and_plan(j, _dpos(Y, hs, s, b, b + 3), _dpos(Y, hs, s, b + 1, b + 4),
-                                     _dvel(Y, hs, s, b, b + 3), _dvel(Y, hs, s, b + 1, b + 4),
-                                     xs, xsd, foot, line_x, gait, ctrl, plan)
-                    armed[j] = 1
-                    s_lo = s
-                    ctr[CT_MIDSTANCES] += 1
-                    continue
+                if ev == EV_MID:  # planned below, once the step's heel strikes are known
+                    mid_j[nmid] = j
+                    mid_s[nmid] = s
+                    nmid += 1
+                    break
                 if ev == EV_FALL_HEIGHT or ev == EV_FALL_TENSION:
                     fall_time[j] = te
                     falls[j] = 1
@@ -387,7 +396,54 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                     own_v[j] = jump
                     own_x[j] = jump * dt
                     stepped[j] = 1
+                    hs_t[nheel] = te
+                    hs_jump[nheel] = jump
+                    hs_rate[nheel] = df0 / inertia
+                    nheel += 1
                 break
+        # Mid-stance plans: the controller senses the bridge and its own body with the heel
+        # strikes earlier in the step applied (the bridge velocity enters the plan directly).
+        for m in range(nmid):
+            j = mid_j[m]
+            s = mid_s[m]
+            b = 2 + NB * j
+            te = t0 + s * hs
+            xs = _dpos(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+            xsd = _dvel(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+            bx = _dpos(Y, hs, s, b, b + 3)
+            by = _dpos(Y, hs, s, b + 1, b + 4)
+            bxd = _dvel(Y, hs, s, b, b + 3)
+            byd = _dvel(Y, hs, s, b + 1, b + 4)
+            dv = 0.0
+            dx = 0.0
+            for e in range(nheel):
+                if hs_t[e] < te:
+                    lag = te - hs_t[e]
+                    dv += hs_jump[e] + hs_rate[e] * lag
+                    dx += hs_jump[e] * lag + 0.5 * hs_rate[e] * lag * lag
+            if dv != 0.0 or dx != 0.0:
+                rx = bx - foot[j, 0] - xs
+                ry = by - foot[j, 1]
+                rz = _dpos(Y, hs, s, b + 2, b + 5)
+                fx_ = rx / (rx * rx + ry * ry + rz * rz)
+                bx += dx * fx_ * rx
+                by += dx * fx_ * ry
+                bxd += dv * fx_ * rx
+                byd += dv * fx_ * ry
+                xs += dx
+                xsd += dv
+            measure_and_plan(j, bx, by, bxd, byd, xs, xsd, foot, line_x, gait, ctrl, plan)
+            armed[j] = 1
+            ctr[CT_MIDSTANCES] += 1
+            # The rest of the step for this walker: a fall is taken here; a heel strike this
+            # soon after mid-stance (the step lasts some 170 grid steps) at the next step's start.
+            s2, ev = _candidate(j, s, t0, hs, Y, lam0, lam1, foot, plan, armed, t_hs, gait,
+                                surf, ctrl)
+            if s2 <= 1.0 and (ev == EV_FALL_HEIGHT or ev == EV_FALL_TENSION):
+                fall_time[j] = t0 + s2 * hs
+                falls[j] = 1
+                fall_reason[j] = FALL_HEIGHT if ev == EV_FALL_HEIGHT else FALL_TENSION
+                nfell += 1
         # the bridge and every stance leg take the step's corrections
         if kind == BRIDGE and (s_v != 0.0 or s_x != 0.0):
             for j in range(p):
@@ -414,6 +470,7 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
         else:
             for j in range(p):
                 stepped[j] = 0
+        gi += 1
         t0 = t1
         y0[:] = y1
         for j in range(p):
@@ -656,6 +713,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         samp_armed[k, ids] = deck.armed[:deck.n]
         k += 1
     falls.sort(key=lambda f: (f.time, f.biped))
+    footsteps = steps[:int(ctr[CT_STEPS])]  # in time order (a grid step logs walker by walker)
     stats = {"rk4_steps": int(ctr[CT_RK4]), "midstance_events": int(ctr[CT_MIDSTANCES]),
              "footsteps": int(ctr[CT_STEPS]), "timestep": h, "walkers": p,
              "departed": departed, "coupling": "individual"}
@@ -663,7 +721,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         scenario=scenario, engine="analytic", t=samp_t[:k].copy(), bridge_x=samp_y[:k, 0].copy(),
         bridge_v=samp_y[:k, 1].copy(), body=samp_y[:k, 2:].reshape(k, p, NB),
         foot=samp_foot[:k], next_foot=samp_plan[:k], planned=samp_armed[:k].astype(bool),
-        footsteps=steps[:int(ctr[CT_STEPS])].copy(),
+        footsteps=footsteps[np.argsort(footsteps[:, hy.F_TIME], kind="stable")],
         step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
         masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=np.zeros((p, 2)),
         falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats)
