@@ -92,7 +92,6 @@ from mjbridge.analytic.hybrid import (
     STALL_STEPS,
     SURF_KIND,
     flow,
-    heel_strike_guard,
     measure_and_plan,
     walker_rates,
 )
@@ -279,13 +278,14 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                          or lam0[j] < 0.0 or lam1[j] < 0.0)
                 if not maybe and armed[j] == 0:
                     maybe = Y[0, b + 1] - foot[j, 1] <= 0.0 < Y[2, b + 1] - foot[j, 1]
-                elif not maybe:
+                elif not maybe:  # hybrid.heel_strike_guard, written out (no call)
                     xa = Y[0, 0] if kind == BRIDGE else 0.0
                     xb = Y[2, 0] if kind == BRIDGE else 0.0
-                    maybe = (heel_strike_guard(Y[0, b], Y[0, b + 1], Y[0, b + 2], xa, plan[j, 0],
-                                               plan[j, 1]) <= 0.0
-                             or heel_strike_guard(Y[2, b], Y[2, b + 1], Y[2, b + 2], xb,
-                                                  plan[j, 0], plan[j, 1]) <= 0.0)
+                    ga = ((Y[0, b] - plan[j, 0] - xa) ** 2 + (Y[0, b + 1] - plan[j, 1]) ** 2
+                          + Y[0, b + 2] ** 2 - 1.0)
+                    gb = ((Y[2, b] - plan[j, 0] - xb) ** 2 + (Y[2, b + 1] - plan[j, 1]) ** 2
+                          + Y[2, b + 2] ** 2 - 1.0)
+                    maybe = ga <= 0.0 or gb <= 0.0
                 if not maybe:
                     continue
             while True:

@@ -325,6 +325,31 @@ def bodies(d, path):
     return _save(fig, path)
 
 
+def arup(d, path):
+    plt = _plt()
+    h = d["headline"]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for i, r in enumerate(d["runs"]):
+        c = f"C{i}"
+        ax1.semilogy(r["series"]["t"], r["series"]["envelope"], color=c, lw=0.8,
+                     label=f"seed {i}: onset N = {r['onset_pedestrians']}")
+        ax2.plot(r["series"]["t"], r["series"]["crowd_size"], color=c, lw=0.8)
+        if r["onset_time"] is not None:
+            ax1.axvline(r["onset_time"], color=c, ls=":", lw=0.8)
+            ax2.plot([r["onset_time"]], [r["onset_pedestrians"]], "o", color=c, ms=4)
+    if h["linear_critical_N"] is not None:
+        ax2.axhline(h["linear_critical_N"], color="k", ls="--", lw=0.8,
+                    label=f"linear prediction N = {h['linear_critical_N']:.0f}")
+    ax2.axhline(h["arup_onset_N"], color="tab:red", ls="-.", lw=0.8,
+                label=f"Arup measured N = {h['arup_onset_N']}")
+    ax1.set_ylabel("bridge amplitude [l0]")
+    ax1.legend(fontsize=7)
+    ax2.set_ylabel("walkers on the deck")
+    ax2.set_xlabel("time [sqrt(l0/g)]")
+    ax2.legend(fontsize=7)
+    return _save(fig, path)
+
+
 PLOTTERS = {name: fn for name, fn in globals().items()
-            if name.startswith(("fig", "damping", "stepfreq", "engines", "bodies"))
+            if name.startswith(("fig", "damping", "stepfreq", "engines", "bodies", "arup"))
             and callable(fn)}

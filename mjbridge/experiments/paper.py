@@ -426,6 +426,76 @@ def damping(ctx: Context) -> dict:
     return {"headline": head, "table": table, "frequencies": freqs, "amplitudes": amps}
 
 
+# --------------------------------------------------------------------------- Arup's crowd test
+# Arup's crowd test on the Millennium Bridge's north span, December 2000 (Dallard et al., "The
+# London Millennium Footbridge", The Structural Engineer 79(22), 2001; Arup's account of the test,
+# arup.com/MillenniumBridge/challenge/results.html): "starts with around 50 walkers, further
+# walkers are added to the span in groups of around 10 people"; the test ran from about 300 s to
+# about 1400 s; "stable with 156 people but with just 10 more people the movements increase
+# suddenly".
+ARUP_START = 50
+ARUP_GROUP = 10
+ARUP_STABLE_N = 156
+ARUP_ONSET_N = ARUP_STABLE_N + 10
+# The interval between groups is not stated. From the account: (1400 s - 300 s) for the
+# (166 - 50) / 10 = 11.6 additions, i.e. 95 s (298 time units).
+ARUP_INTERVAL_S = (1400.0 - 300.0) / ((ARUP_ONSET_N - ARUP_START) / ARUP_GROUP)
+# Amplitude of the equivalent-damping measurement behind the linear prediction (the damping
+# experiment's smallest, A = 2.5 mm) and its run length.
+LINEAR_AMPLITUDE = 0.0025
+LINEAR_DURATION = 1000.0
+
+
+def linear_critical_n(ctx: Context) -> dict:
+    """The linear prediction N = -B / c from the walkers' damping c at the bridge frequency.
+
+    The two treadmill frequencies of the damping experiment's grid (step 0.01) around the
+    bridge's natural frequency, at its smallest amplitude; the same points as that experiment's.
+    """
+    b = _base(ctx).surface.bridge
+    f_n = b.natural_frequency
+    below = math.floor(f_n / 0.01) * 0.01
+    freqs = [round(below, 4), round(below + 0.01, 4)]
+    rows = _sweep(ctx, "damping", simulate_point,
+                  [_pt(_treadmill(ctx, LINEAR_AMPLITUDE, w, LINEAR_DURATION),
+                       extras=["treadmill"]) for w in freqs])
+    cs = [_tm_summary(r)["damping"] for r in rows]
+    if any(c is None for c in cs):
+        return {"critical_N": None, "damping": None, "frequencies": freqs}
+    c = float(np.interp(f_n, freqs, cs))
+    return {"critical_N": -b.damping / c if c < 0 else None, "damping": c, "frequencies": freqs}
+
+
+def arup(ctx: Context) -> dict:
+    """Arup's crowd test: individual walkers added in groups until the bridge starts to sway."""
+    every = ARUP_INTERVAL_S / units.TIME_UNIT_S
+    final = 230 if ctx.quick else 260
+    additions = (final - ARUP_START) // ARUP_GROUP
+    duration = round((additions + 0.5) * every, 1)
+    seeds = list(range(2 if ctx.quick else 5))
+    dt = 1.0 if ctx.quick else 0.5
+    pts = [_pt(_base(ctx, **{"walkers.ramp": [ARUP_START, ARUP_GROUP, every],
+                             "run.duration": duration, "run.sample_interval": dt,
+                             "crowd.seed": s}),
+               series=["envelope", "crowd_size"], series_step=2.0) for s in seeds]
+    res = _sweep(ctx, "arup", simulate_point, pts)
+    onsets = [r["onset_pedestrians"] for r in res]
+    found = [n for n in onsets if n is not None]
+    lin = linear_critical_n(ctx)
+    head = {"onset_N_by_seed": onsets,
+            "onset_N_mean": float(np.mean(found)) if found else None,
+            "onset_N_sd": float(np.std(found, ddof=1)) if len(found) > 1 else None,
+            "onset_N_min": min(found) if found else None,
+            "onset_N_max": max(found) if found else None,
+            "onset_time_by_seed": [r["onset_time"] for r in res],
+            "seeds": len(seeds), "linear_critical_N": lin["critical_N"],
+            "arup_stable_N": ARUP_STABLE_N, "arup_onset_N": ARUP_ONSET_N,
+            "start": ARUP_START, "group": ARUP_GROUP, "interval_s": ARUP_INTERVAL_S,
+            "interval_time_units": every, "final_N": ARUP_START + additions * ARUP_GROUP,
+            "falls_by_seed": [len(r["fallen"]) for r in res]}
+    return {"headline": head, "runs": res, "linear": lin, "duration": duration}
+
+
 PAPER_MULTIPLIER = 0.4634  # paper, Results: rigid-ground max |Floquet multiplier| at v = 0.3
 
 
@@ -621,6 +691,8 @@ EXPERIMENTS = {e.name: e for e in [
                damping),
     Experiment("stepfreq", "which step frequency and options reproduce which claims", stepfreq),
     Experiment("engines", "key scenarios in the analytic and the MuJoCo engine", engines),
+    Experiment("arup", "Arup's crowd test: individual walkers added in groups of 10 from 50; "
+               "onset N against the linear prediction and the 166 measured", arup),
     Experiment("bodies", "MuJoCo body models (point mass, legs with mass, pelvis with hip width): "
                "gait, multipliers, bridge onset and RMS against N", bodies),
 ]}

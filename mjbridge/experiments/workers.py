@@ -40,6 +40,14 @@ def _series(result, names, step, t_max):
             v = result.body[:, 0, 1]
         elif name == "body_z":
             v = result.body[:, 0, 2]
+        elif name == "envelope":
+            from mjbridge.analysis.measures import envelope
+
+            v = envelope(result)
+        elif name == "crowd_size":
+            from mjbridge.analysis.measures import crowd_size
+
+            v = crowd_size(result)
         elif name == "grf":
             from mjbridge.analysis.treadmill import grf_series
 
@@ -77,6 +85,9 @@ def simulate_point(point: dict) -> dict:
         "end_time": s["end_time"],
         "footsteps": s["footsteps"],
         "wall_seconds": result.wall_seconds,
+        "pedestrians_final": s["pedestrians_final"],
+        "onset_time": s["onset_time"],
+        "onset_pedestrians": s["onset_pedestrians"],
     }
     body_stats = {k: _finite(v) for k, v in result.stats.items() if k.startswith("trunk_")}
     if body_stats:

@@ -1,0 +1,130 @@
+"""Cost of individual walkers (P = N) on the bridge: tables for benchmarks/README.md.
+
+    python benchmarks/bench_crowd.py            # the table and the 2000-walker target run
+    python benchmarks/bench_crowd.py --quick    # shorter runs
+
+1. Cost per walker per time unit against P, all walkers on the deck from t = 0: the individual
+   engine (:func:`mjbridge.analytic.individual.simulate_individual`, O(1) work per heel strike)
+   and the exact event handling of the P-group engine on the same walkers
+   (:func:`mjbridge.analytic.engine.simulate_fast` with P = N groups: each heel strike projects
+   every leg and the crowd's step is re-integrated from the event).
+2. The target run: N = P = 2000 individual walkers, 1500 time units, its wall time and peak
+   memory (tracemalloc: numpy's arrays; the samples dominate).
+
+Wall times are ``time.perf_counter`` and CPU times ``time.process_time`` of one run after a
+warm-up (numba compiled). The machine may be shared: CPU times and the ratios within one table
+are what to compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tracemalloc
+
+import numpy as np
+
+from mjbridge import Scenario
+from mjbridge.analytic.engine import simulate_fast
+from mjbridge.analytic.individual import draw_walkers, simulate_individual
+from mjbridge.analytic.setup import initial_state
+
+# The deck's modal mass, damping and stiffness scale with the crowd as if N / DECK_SCALE walkers
+# walked on the paper's deck: the same frequency and damping ratio, the crowd coupled to it but
+# below the onset (2000 walkers on the paper's deck of 1614 walker masses shake it to 0.27 l0
+# and every one of them falls within 30 time units).
+DECK_SCALE = 100.0
+
+
+def crowd(n: int, duration: float, sample_interval: float = 1.0) -> Scenario:
+    """N individual walkers on the bridge from t = 0, h = 0.01, deck scaled with N."""
+    b = Scenario().surface.bridge
+    s = n / DECK_SCALE
+    return Scenario().with_updates({"walkers.individual": True, "crowd.pedestrians": n,
+                                    "run.duration": duration,
+                                    "run.sample_interval": sample_interval,
+                                    "surface.bridge.mass": b.mass * s,
+                                    "surface.bridge.damping": b.damping * s,
+                                    "surface.bridge.stiffness": b.stiffness * s})
+
+
+def exact(sc: Scenario) -> float:
+    """CPU seconds of the same walkers through the P-group engine's exact event handling."""
+    rng = sc.rng()
+    model, _ = draw_walkers(sc, rng)
+    state = initial_state(sc, model, rng)
+    groups = sc.with_updates({"walkers.individual": False, "crowd.groups": model.groups})
+    start = time.process_time()
+    simulate_fast(groups, model=model, state=state)
+    return time.process_time() - start
+
+
+def individual(sc: Scenario):
+    """``(result, wall seconds, cpu seconds)`` of the individual engine."""
+    w, c = time.perf_counter(), time.process_time()
+    run = simulate_individual(sc)
+    return run, time.perf_counter() - w, time.process_time() - c
+
+
+def table(ps, duration, exact_duration, exact_max_p) -> None:
+    print(f"\n### Cost per walker per time unit: N = P individual walkers on the bridge, h = 0.01"
+          f"\n\nindividual engine over {duration:g} time units; exact event handling over "
+          f"{exact_duration:g}\n")
+    print("| P | individual wall [s] | individual cpu [s] | cpu µs / walker / time unit "
+          "| footsteps | falls | exact event handling: cpu µs / walker / time unit "
+          "| exact / individual |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    simulate_individual(crowd(8, 2.0))
+    simulate_fast(Scenario().with_updates({"crowd.pedestrians": 8, "crowd.groups": 8,
+                                           "run.duration": 2.0}))
+    costs = []
+    for p in ps:
+        sc = crowd(p, duration)
+        run, wall, cpu = individual(sc)
+        us = cpu / p / duration * 1e6
+        costs.append(us)
+        ex = "—"
+        ratio = "—"
+        if p <= exact_max_p:
+            ex_us = exact(crowd(p, exact_duration)) / p / exact_duration * 1e6
+            ex = f"{ex_us:.1f}"
+            ratio = f"{ex_us / us:.1f}×"
+        print(f"| {p} | {wall:.2f} | {cpu:.2f} | {us:.2f} | {len(run.footsteps)} "
+              f"| {len(run.falls)} | {ex} | {ratio} |")
+    print(f"\nmax / min cost per walker per time unit: {max(costs) / min(costs):.2f}")
+
+
+def target(n: int, duration: float, sample_interval: float) -> None:
+    sc = crowd(n, duration, sample_interval)
+    tracemalloc.start()
+    run, wall, cpu = individual(sc)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    arrays = sum(a.nbytes for a in (run.t, run.bridge_x, run.bridge_v, run.body, run.foot,
+                                    run.next_foot, run.planned, run.footsteps))
+    print(f"\n### Target: N = P = {n} individual walkers, {duration:g} time units, samples every "
+          f"{sample_interval:g}\n")
+    print("| walkers | time units | wall [s] | cpu [s] | cpu µs / walker / time unit "
+          "| footsteps | falls | peak memory [MiB] | result arrays [MiB] |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| {n} | {duration:g} | {wall:.1f} | {cpu:.1f} | {cpu / n / duration * 1e6:.2f} "
+          f"| {len(run.footsteps)} | {len(run.falls)} | {peak / 2**20:.0f} "
+          f"| {arrays / 2**20:.0f} |")
+    rms = float(np.sqrt(np.mean(run.bridge_x[run.t >= duration - 200.0] ** 2)))
+    print(f"\n(bridge RMS over the final 200 time units: {rms:.4g} l0)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="shorter runs")
+    args = ap.parse_args()
+    if args.quick:
+        table([40, 400, 2000], 25.0, 10.0, 400)
+        target(2000, 100.0, 1.0)
+    else:
+        table([40, 100, 200, 400, 1000, 2000], 100.0, 25.0, 2000)
+        target(2000, 1500.0, 1.0)
+
+
+if __name__ == "__main__":
+    main()
