@@ -25,6 +25,7 @@ ORBIT_WINDOW = 20.0 / units.TIME_UNIT_S  # paper Fig. S1: peaks over the last 20
 #   window equal within PERIODIC_SPREAD of their mean (the orbit diagram shows one point).
 # "multi-frequency" -- otherwise (several distinct peaks: quasi-periodic or long-period motion).
 REST_RMS = 1e-3
+ONSET_LEVEL = math.sqrt(2.0) * REST_RMS  # envelope of a sinusoid of RMS REST_RMS [l0]
 DECAY_RATIO = 0.5
 PERIODIC_SPREAD = 0.02
 # A run that ended in a fall has no steady state: its regime is "fell".
@@ -43,14 +44,17 @@ def _window(result: Result, window: float) -> np.ndarray:
 # independent of the sampling:
 #   L(t) = mean of log A over the trailing ONSET_SMOOTH time units (~20 bridge periods);
 #   growth rate sigma(t) = (L(t) - L(t - ONSET_SMOOTH)) / ONSET_SMOOTH;
-#   a growth stretch is a maximal interval with sigma > 0; the onset is the start of the first
-#   stretch that lasts ONSET_SUSTAIN time units and over which L rises by log(ONSET_GROWTH)
-#   (a tenfold amplitude): sigma turns positive as soon as log A starts to rise from a flat
-#   level. Kicks (a walker stepping off) and decaying transients give short stretches or no
-#   tenfold rise, and are not onsets. None when no stretch qualifies.
+#   the bridge is in motion once exp(L) reaches ONSET_LEVEL (the amplitude of a sinusoid of the
+#   "rest" RMS, REST_RMS) and stays there for ONSET_SUSTAIN time units (or to the end);
+#   the onset is where the growth that got it there began: walking back from that crossing
+#   while sigma > 0. A walker stepping off (a fall) kicks the deck; where the kick multiplies
+#   the smoothed envelope by more than ONSET_KICK, the growth is counted from 2 ONSET_SMOOTH
+#   after the fall (when the kick has left both windows): what came before was that walker's
+#   own swaying, not the crowd's.
+# None when the bridge never gets in motion.
 ONSET_SMOOTH = 60.0
 ONSET_SUSTAIN = 300.0
-ONSET_GROWTH = 10.0
+ONSET_KICK = 3.0
 
 
 def envelope(result: Result) -> np.ndarray:
@@ -68,7 +72,7 @@ def crowd_size(result: Result) -> np.ndarray:
 
 
 def onset(result: Result) -> dict:
-    """Start of sustained growth of the bridge amplitude (rule above).
+    """Start of the sustained growth of the bridge amplitude that set it in motion (rule above).
 
     Returns:
         ``{"onset_time", "onset_pedestrians"}`` (None when there is no onset), the time [time
@@ -80,30 +84,43 @@ def onset(result: Result) -> dict:
     dt = result.scenario.run.sample_interval
     k = max(int(round(ONSET_SMOOTH / dt)), 1)
     a = envelope(result)
-    if a.size < 2 * k + 1:
+    n = a.size
+    if n < 2 * k + 1:
         return none
     log_a = np.log(np.maximum(a, 1e-300))
     c = np.concatenate([[0.0], np.cumsum(log_a)])
-    smooth = np.full(a.shape, np.nan)
+    smooth = np.full(n, -np.inf)
     smooth[k - 1:] = (c[k:] - c[:-k]) / k
-    rate = np.full(a.shape, np.nan)
+    rate = np.zeros(n)
     rate[2 * k - 1:] = smooth[2 * k - 1:] - smooth[k - 1:-k]
-    growing = rate > 0.0
-    i = 0
-    n = a.size
+    above = smooth >= math.log(ONSET_LEVEL)
     need = int(round(ONSET_SUSTAIN / dt))
+    cross = None
+    i = 0
     while i < n:
-        if not growing[i]:
+        if not above[i]:
             i += 1
             continue
         j = i
-        while j < n and growing[j]:
+        while j < n and above[j]:
             j += 1
-        if j - i >= need and smooth[j - 1] - smooth[i] >= math.log(ONSET_GROWTH):
-            return {"onset_time": float(result.t[i]),
-                    "onset_pedestrians": float(crowd_size(result)[i])}
+        if j - i >= need or j == n:
+            cross = i
+            break
         i = j
-    return none
+    if cross is None:
+        return none
+    start = cross
+    while start > 2 * k - 1 and rate[start - 1] > 0.0:
+        start -= 1
+    for f in result.falls:
+        before = int(np.searchsorted(result.t, f.time))
+        after = int(np.searchsorted(result.t, f.time + 2.0 * ONSET_SMOOTH))
+        if (result.t[start] <= f.time and after <= cross
+                and smooth[after] - smooth[max(before - 1, 0)] > math.log(ONSET_KICK)):
+            start = max(start, after)
+    return {"onset_time": float(result.t[start]),
+            "onset_pedestrians": float(crowd_size(result)[start])}
 
 
 def phases(result: Result) -> np.ndarray:

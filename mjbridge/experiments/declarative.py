@@ -49,7 +49,8 @@ from mjbridge.params import Scenario
 
 SUMMARY_MEASURES = ("bridge_rms", "order_parameter", "order_parameter_mean", "regime",
                     "dominant_frequency", "orbit_peaks", "step_width.mean", "step_width.sd",
-                    "step_width.max", "step_width.steps", "fallen", "end_time", "footsteps")
+                    "step_width.max", "step_width.steps", "fallen", "end_time", "footsteps",
+                    "pedestrians_final", "onset_time", "onset_pedestrians")
 EXTRA_MEASURES = ("metabolic_cost", "floquet.max_abs", "floquet.multipliers", "wall_seconds")
 MEASURES = SUMMARY_MEASURES + EXTRA_MEASURES
 _SWEEP_KEYS = {"name", "preset", "scenario", "measures", "seeds", "store"}

@@ -39,6 +39,26 @@ def _within(x, lo, hi):
     return x is not None and lo <= x <= hi
 
 
+def arup_row(a: dict) -> tuple:
+    """The report row of ``mjbridge reproduce arup`` from its headline numbers."""
+    lin, mean, sd = a["linear_critical_N"], a["onset_N_mean"], a["onset_N_sd"]
+    seeds = ", ".join(_f(n) for n in a["onset_N_by_seed"])
+    ours = (f"onset N = {_f(mean, 4)} ± {_f(sd, 2)} (s.d. over {a['seeds']} seeds: {seeds}); "
+            f"linear prediction -B / c = {_f(lin, 4)}; ramp {a['start']} + {a['group']} every "
+            f"{_f(a['interval_s'], 3)} s to {a['final_N']}; walkers who fell per seed "
+            f"{a['falls_by_seed']}")
+    ok = mean is not None and abs(mean / a["arup_onset_N"] - 1) < 0.2
+    return ("(beyond the paper) Arup's crowd test: individual walkers added in groups until "
+            "the bridge sways", f"stable at {a['arup_stable_N']}, sudden motion with about 10 "
+            f"more ({a['arup_onset_N']}) on the north span (Dallard et al. 2001)", ours,
+            "`mjbridge reproduce arup`", "arup.png", REPRODUCED if ok else PARTLY,
+            "Every walker simulated on its own, with its own mass and step frequency, arriving "
+            "at a random phase; onset = where the growth that set the bridge in motion began "
+            "(envelope rule in `mjbridge.analysis.measures`). The paper's bridge (Millennium "
+            "values of SI S7), not the north span's own mode. Rule: the mean onset within "
+            "20 % of Arup's 166.")
+
+
 def build(folder: str | Path, figure_dir: str | None = None) -> str:
     """The report's markdown from the experiment data in ``folder``."""
     folder = Path(folder)
@@ -268,6 +288,8 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
             "frequency at every N, so it has no rest regime by construction: the row is then "
             "partly reproduced and its numbers say what the sway changes. Onsets are to the "
             "grid spacing of this shorter, coarser sweep.")
+    if (folder / "arup.json").is_file():
+        row(*arup_row(_load(folder, "arup")["headline"]))
     en = h["engines"]["cases"]
     row("(engines) MuJoCo engine agrees with the analytic engine", "-",
         "; ".join(f"{k}: max |dX| {_f(v['max_bridge_x_diff'], 2)}, max |d body| "
