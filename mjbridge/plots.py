@@ -73,7 +73,10 @@ def plot_result(result: Result | str | Path, out: str | Path, *, width: int = DE
     ax_x, ax_r, ax_w, ax_f = fig.subplots(4, 1, gridspec_kw={"height_ratios": [1, 1, 1, 1.1]})
     title = (f"{kind}, N = {sc.crowd.pedestrians:g} pedestrians as P = {res.groups} bipeds, "
              f"{res.engine} engine, seed {sc.crowd.seed}")
-    if res.falls:
+    if sc.walkers.enabled:
+        title = (f"{kind}, {res.groups} individual walkers, {res.engine} engine, seed "
+                 f"{sc.crowd.seed}; {len(res.falls)} stepped off")
+    elif res.falls:
         f = res.falls[0]
         title += f"; biped {f.biped} fell at t = {f.time:.2f}"
     fig.suptitle(title)
@@ -84,6 +87,15 @@ def plot_result(result: Result | str | Path, out: str | Path, *, width: int = DE
     ax_x.set_ylabel(f"{label} displacement\nX [l0 = {units.unit('length'):g} m]")
     ax_x.set_title("lateral surface displacement" + (" (rigid ground: 0)" if kind == "ground"
                                                      else ""), loc="left", fontsize="medium")
+    start = measures.onset(res)
+    if start["onset_time"] is not None:
+        ax_x.axvline(start["onset_time"], color="C3", lw=1.2,
+                     label=f"onset of growth, {start['onset_pedestrians']:g} on the deck")
+        ax_x.legend(fontsize="small", loc="upper left")
+    if sc.walkers.enabled:  # the crowd on the deck, on the same time axis
+        ax_n = ax_x.twinx()
+        ax_n.step(res.t, measures.crowd_size(res), where="post", color="C4", lw=1.0)
+        ax_n.set_ylabel("walkers on the deck", color="C4")
 
     # Synchrony.
     r = measures.order_parameter(res)
@@ -105,7 +117,7 @@ def plot_result(result: Result | str | Path, out: str | Path, *, width: int = DE
         ax.set_xlabel(_time_label())
         ax.grid(alpha=0.3)
         for f in res.falls:
-            ax.axvline(f.time, color="k", ls="--", lw=0.8)
+            ax.axvline(f.time, color="k", ls="--", lw=0.8 if len(res.falls) < 20 else 0.3)
 
     # Spectrum of the final window.
     freq, amp = measures.spectrum(res, SPECTRUM_WINDOW)

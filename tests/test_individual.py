@@ -173,3 +173,26 @@ def test_walker_settings_are_validated():
                                           "run.sample_interval": 0.015}))
     sc = Scenario().with_updates({"walkers.ramp": [1, 1, 10.0]})
     assert Scenario.from_json(sc.to_json()) == sc
+
+
+@pytest.mark.parametrize("n, found", [(400, True), (100, False)])
+def test_onset_of_a_constant_p_group_crowd(n, found):
+    """The same rule on the paper's P-group crowd: N = 400 sets the bridge in motion from the
+    start (its regime is not rest), N = 100 comes to rest; the crowd size is N throughout."""
+    sc = Scenario().with_updates({"crowd.pedestrians": n, "crowd.groups": 4,
+                                  "run.duration": 1500.0})
+    run = simulate(sc)
+    s = summary(run)
+    assert (s["onset_time"] is not None) == found == (s["regime"] != "rest")
+    assert s["pedestrians_final"] == n
+    if found:
+        assert s["onset_pedestrians"] == n and s["onset_time"] < 500.0
+
+
+def test_plot_of_an_individual_crowd(tmp_path):
+    from mjbridge.plots import plot_result
+
+    sc = Scenario().with_updates({"walkers.ramp": [3, 2, 10.0], "run.duration": 30.0,
+                                  "run.sample_interval": 0.5})
+    out = plot_result(simulate(sc), tmp_path / "crowd.png")
+    assert out.stat().st_size > 20_000
