@@ -415,6 +415,9 @@ class Scene:
         from mjbridge.mujoco import build as mjbuild
 
         r = self.result
+        if r.scenario.walkers.enabled:
+            raise RenderError("drawing a crowd of individual walkers is not supported yet; "
+                              "`mjbridge plot` draws the run")
         crowd = build_model(r.scenario)
         if crowd.groups != r.groups or not np.allclose(crowd.line_x, r.line_x):
             raise ResultError("the result's bipeds do not match its scenario's crowd")
