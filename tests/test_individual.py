@@ -196,3 +196,18 @@ def test_plot_of_an_individual_crowd(tmp_path):
                                   "run.sample_interval": 0.5})
     out = plot_result(simulate(sc), tmp_path / "crowd.png")
     assert out.stat().st_size > 20_000
+
+
+@pytest.mark.slow
+def test_reproduce_arup_quick(tmp_path):
+    """Arup's ramp on two seeds: an onset in every run, between the start and the final crowd,
+    and the report row built from the saved data."""
+    from mjbridge.experiments.report import arup_row
+
+    assert main(["reproduce", "arup", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    head = json.loads((tmp_path / "arup.json").read_text())["headline"]
+    assert all(n is not None and head["start"] < n < head["final_N"]
+               for n in head["onset_N_by_seed"])
+    assert head["linear_critical_N"] is not None and head["arup_onset_N"] == 166
+    assert (tmp_path / "arup.png").stat().st_size > 20_000
+    assert arup_row(head)[5] in ("reproduced", "partly")

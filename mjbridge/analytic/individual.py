@@ -557,7 +557,12 @@ class _Deck:
         self.gait = np.zeros((p, hy.NGAIT))
 
     def add(self, k: int, t: float) -> None:
-        """Walker ``k`` steps onto the deck at ``t`` at its drawn phase, on its walking line."""
+        """Walker ``k`` steps onto the deck at ``t`` at its drawn phase, on its walking line.
+
+        It comes from solid ground: at rest laterally in the earth frame, above its foot (its
+        leg vertical in the lateral plane, so its arrival adds neither force nor inertia to the
+        deck at that instant).
+        """
         i = self.n
         b, bk = 2 + NB * i, 2 + NB * k
         tp = self.template
