@@ -211,3 +211,28 @@ def test_reproduce_arup_quick(tmp_path):
     assert head["linear_critical_N"] is not None and head["arup_onset_N"] == 166
     assert (tmp_path / "arup.png").stat().st_size > 20_000
     assert arup_row(head)[5] in ("reproduced", "partly")
+
+
+def test_dense_acceleration_is_the_derivative_of_the_dense_velocity():
+    """fast._dacc: the bridge acceleration the single-walker step reads inside a grid step."""
+    from mjbridge.analytic import fast
+    from mjbridge.analytic import hybrid as hy
+
+    sc = _groups(4)
+    model, state = setup(sc)
+    n = state.y.size
+    Y = np.empty((5, n))
+    lam = np.empty(4)
+    h = 0.01
+    Y[0] = state.y
+    hy.flow(0.0, Y[0], state.foot, model.mass, model.surf, Y[1], lam)
+    scratch = [np.empty(n) for _ in range(4)]
+    fast.rk4(0.0, Y[0], Y[1], h, state.foot, model.mass, model.surf, Y[2], Y[4], *scratch, lam)
+    hy.flow(h, Y[2], state.foot, model.mass, model.surf, Y[3], lam)
+    assert fast._dacc(Y, h, 0.0, 0, 1) == pytest.approx(Y[1, 1], rel=1e-12)
+    assert fast._dacc(Y, h, 1.0, 0, 1) == pytest.approx(Y[3, 1], rel=1e-12)
+    eps = 1e-5
+    for s in (0.2, 0.5, 0.9):
+        dv = fast._dvel(Y, h, s + eps, 0, 1) - fast._dvel(Y, h, s - eps, 0, 1)
+        numeric = dv / (2 * eps * h)
+        assert fast._dacc(Y, h, s, 0, 1) == pytest.approx(numeric, rel=1e-6)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numba
 
-_SOURCES = ("hybrid.py", "fast.py", "../controller.py", "../mujoco/kernels.py",
+_SOURCES = ("hybrid.py", "fast.py", "individual.py", "../controller.py", "../mujoco/kernels.py",
             "../mujoco/native.py", "../mujoco/jumps.py", "../mujoco/body_pelvis.py")
 
 
