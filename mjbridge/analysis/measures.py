@@ -43,14 +43,12 @@ def _window(result: Result, window: float) -> np.ndarray:
 # A(t) = sqrt(X^2 + (Xdot / omega_b)^2), exact for harmonic motion at the natural frequency and
 # independent of the sampling:
 #   L(t) = mean of log A over the trailing ONSET_SMOOTH time units (~20 bridge periods);
-#   growth rate sigma(t) = (L(t) - L(t - ONSET_SMOOTH)) / ONSET_SMOOTH;
 #   the bridge is in motion once exp(L) reaches ONSET_LEVEL (the amplitude of a sinusoid of the
 #   "rest" RMS, REST_RMS) and stays there for ONSET_SUSTAIN time units (or to the end);
-#   the onset is where the growth that got it there began: walking back from that crossing
-#   while sigma > 0. A walker stepping off (a fall) kicks the deck; where the kick multiplies
-#   the smoothed envelope by more than ONSET_KICK, the growth is counted from 2 ONSET_SMOOTH
-#   after the fall (when the kick has left both windows): what came before was that walker's
-#   own swaying, not the crowd's.
+#   the onset is where the growth that got it there began: the minimum of exp(L) before that
+#   crossing. A walker stepping off (a fall) kicks the deck; where the kick multiplies exp(L) by
+#   more than ONSET_KICK, the minimum is sought only from 2 ONSET_SMOOTH after the fall (when
+#   the kick has left both windows): what came before was that walker's own swaying.
 # None when the bridge never gets in motion.
 ONSET_SMOOTH = 60.0
 ONSET_SUSTAIN = 300.0
@@ -91,8 +89,6 @@ def onset(result: Result) -> dict:
     c = np.concatenate([[0.0], np.cumsum(log_a)])
     smooth = np.full(n, -np.inf)
     smooth[k - 1:] = (c[k:] - c[:-k]) / k
-    rate = np.zeros(n)
-    rate[2 * k - 1:] = smooth[2 * k - 1:] - smooth[k - 1:-k]
     above = smooth >= math.log(ONSET_LEVEL)
     need = int(round(ONSET_SUSTAIN / dt))
     cross = None
@@ -110,15 +106,13 @@ def onset(result: Result) -> dict:
         i = j
     if cross is None:
         return none
-    start = cross
-    while start > 2 * k - 1 and rate[start - 1] > 0.0:
-        start -= 1
+    first = k - 1
     for f in result.falls:
         before = int(np.searchsorted(result.t, f.time))
         after = int(np.searchsorted(result.t, f.time + 2.0 * ONSET_SMOOTH))
-        if (result.t[start] <= f.time and after <= cross
-                and smooth[after] - smooth[max(before - 1, 0)] > math.log(ONSET_KICK)):
-            start = max(start, after)
+        if after <= cross and smooth[after] - smooth[max(before - 1, 0)] > math.log(ONSET_KICK):
+            first = max(first, after)
+    start = first + int(np.argmin(smooth[first:cross + 1]))
     return {"onset_time": float(result.t[start]),
             "onset_pedestrians": float(crowd_size(result)[start])}
 
