@@ -20,7 +20,10 @@ guards and controller), but a heel strike costs O(1) instead of O(P):
   ``(S_x u_ix u_i, S_v u_ix u_i)`` with ``S_x, S_v`` the step's summed position and velocity
   corrections. The change of walker j's own leg force on the deck over the rest of the step
   (new foot) enters ``S_x, S_v`` likewise, integrated with the trapezoid rule over the
-  effective inertia ``M + A``.
+  effective inertia ``M + A``;
+* **mid-stance plans come after the step's heel strikes**: the controller senses the bridge
+  velocity directly, so a walker planning at ``te`` sees the bridge (and its own body) with the
+  jumps of the heel strikes earlier in the same step applied.
 
 The errors this makes against the exact event handling are of order ``(m/M)`` times an event's
 velocity jump times ``h`` per event (the drift of the aggregates and the legs' directions over
@@ -481,7 +484,7 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 nfell += 1
         if nfell > 0:
             ctr[CT_STATUS] = ST_FELL
-            ctr[CT_FALL_BIPED] = nfell
+            ctr[CT_FALL_BIPED] = nfell  # here: how many fell in the step (``falls`` says who)
             ctr[CT_FALL_REASON] = 0
             break
     fstate[FS_T] = t0
