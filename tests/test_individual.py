@@ -236,3 +236,11 @@ def test_dense_acceleration_is_the_derivative_of_the_dense_velocity():
         dv = fast._dvel(Y, h, s + eps, 0, 1) - fast._dvel(Y, h, s - eps, 0, 1)
         numeric = dv / (2 * eps * h)
         assert fast._dacc(Y, h, s, 0, 1) == pytest.approx(numeric, rel=1e-6)
+
+
+def test_samples_too_large_are_refused_before_allocating(capsys):
+    """2000 walkers sampled every 0.01 over 1e5 time units: 1.8e13 bytes, refused in one line."""
+    assert main(["simulate", "--individual", "--pedestrians", "2000", "--duration", "100000",
+                 "--sample-interval", "0.01", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "raise run.sample_interval" in err
