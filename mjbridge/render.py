@@ -85,6 +85,12 @@ TRACK_ELEVATION = -18.0  # degrees (negative: looking down)
 TRACK_HEIGHT = 0.55  # height of the point the track camera looks at [l0]
 TRACK_MIN_DISTANCE = 4.0  # track camera distance: at least this [l0]
 TRACK_DISTANCE_PER_WIDTH = 1.25  # and this times the crowd's width plus 2 l0
+FIGURE_RADIUS = 0.12  # drawn body of a walker or group member (a ball) [l0]
+FIGURE_LEG_RADIUS = 0.025  # its stance and swing legs [l0]
+FIGURE_QUALITY = (10, 6)  # slices and stacks of drawn balls and capsules with many figures
+ROW_SPACING = 1.2  # along the deck between figures of one lane drawn side by side [l0]
+MIN_CIRCUIT = 30.0  # shortest circuit individual walkers are drawn on [l0]
+FALL_SHOWN = 3.0  # a fallen walker is drawn dropping and lying this long [time units]
 FALL_NOTICE = 1.0  # the overlay announces a fall from this long before it [time units]
 Z_NEAR = 0.05  # near clipping distance [l0] (MuJoCo scales its own by the model's extent)
 Z_FAR = 400.0  # far clipping distance [l0]
@@ -202,11 +208,14 @@ class Pose:
     Attributes:
         time: the instant [time units].
         bridge_x: surface displacement X, true (not exaggerated) [l0].
-        body: (P, 3) body positions, earth frame, true [l0].
+        body: (P, 3) body positions, earth frame, true [l0] (NaN for a walker not shown).
         stance: (P, 2) stance feet, surface frame [l0].
         next_foot: (P, 2) planned next feet, surface frame [l0] (valid where ``planned``).
         planned: (P,) whether the next foot is planned.
         footprints: (F, 3) footprints left so far: ``(biped, x, y)``, surface frame [l0].
+        shown: (P,) whether each biped is drawn: always for a P-group crowd; for individual
+            walkers from the arrival until the departure, or until ``FALL_SHOWN`` after a fall.
+        fallen: (P,) whether each biped has fallen by then.
     """
 
     time: float
@@ -216,22 +225,34 @@ class Pose:
     next_foot: np.ndarray
     planned: np.ndarray
     footprints: np.ndarray
+    shown: np.ndarray
+    fallen: np.ndarray
 
 
 class Replay:
     """A saved run as a function of time: :meth:`pose` at any instant of ``[start, end]``.
 
+    For individual walkers (a result with ``arrival_times``), a walker's samples are NaN while
+    it is off the deck: between its arrival (or departure, or fall) and the nearest sample it is
+    carried on with that sample's velocity; after a fall it drops freely (g = 1) from its state
+    at the fall until its body lies on the deck, and is drawn so for ``FALL_SHOWN`` in all.
+
     Args:
         result: the run.
 
     Raises:
-        ResultError: if the result has fewer than two samples.
+        ResultError: if the result has fewer than two samples, or is a crowd of individual
+            walkers without arrival records.
     """
 
     def __init__(self, result: Result):
         if result.t.size < 2:
             raise ResultError("the result has fewer than two samples: nothing to replay")
         self.result = result
+        self.individual = result.arrival_times is not None
+        if result.scenario.walkers.enabled and not self.individual:
+            raise ResultError("this result of individual walkers has no arrival records "
+                              "(arrival_times); simulate it again to draw it")
         p = result.groups
         t = np.asarray(result.t, dtype=float)
         xb = np.stack([result.bridge_x, result.bridge_v], axis=1)
@@ -245,14 +266,43 @@ class Replay:
             xb = np.vstack([xb, final[:2]])
             body = np.concatenate([body, final[2:].reshape(1, p, 6)])
         self.t, self._surface, self._body = t, xb, body
-        # Footprints: the initial stance feet (at -inf), then the footstep table.
+        valid = np.isfinite(body[:, :, 0])
+        self._valid = valid
+        first = np.where(valid.any(axis=0), valid.argmax(axis=0), 0)
+        # Footsteps by biped, then time: a biped's latest step at t is one binary search.
         steps = result.footsteps
-        order = np.argsort(steps[:, 0], kind="stable") if steps.size else np.zeros(0, int)
-        steps = steps[order]
-        first = np.column_stack([np.full(p, -np.inf), np.arange(p), result.foot[0]])
-        self._prints = np.vstack([first, steps[:, :4]]) if steps.size else first
-        self._step_times = [self._prints[self._prints[:, 1] == j, 0] for j in range(p)]
-        self._step_feet = [self._prints[self._prints[:, 1] == j, 2:4] for j in range(p)]
+        by_biped = np.lexsort((steps[:, 0], steps[:, 1])) if steps.size else np.zeros(0, int)
+        self._steps = steps[by_biped][:, :4] if steps.size else np.zeros((0, 4))
+        self._key_span = float(max(t[-1], self._steps[:, 0].max() if steps.size else 0.0)) + 1.0
+        self._keys = self._steps[:, 1] * self._key_span + self._steps[:, 0]
+        self._first_foot = result.foot[first, np.arange(p)]  # stance foot before any step
+        # Footprints in time order: the initial stance feet (at -inf), then the footstep table.
+        start = np.column_stack([np.full(p, -np.inf), np.arange(p), self._first_foot])
+        start = start[np.isfinite(start[:, 2])]
+        in_time = np.argsort(steps[:, 0], kind="stable") if steps.size else np.zeros(0, int)
+        self._prints = np.vstack([start, steps[in_time][:, :4]]) if steps.size else start
+        # Records of individual walkers: arrival, departure, fall and the state at the fall.
+        self._arrive = np.full(p, -np.inf)
+        self._depart = np.full(p, np.inf)
+        self._fall_time = np.full(p, np.inf)
+        self._fall_body = np.full((p, 3), np.nan)
+        if self.individual:
+            self._arrive = np.asarray(result.arrival_times, dtype=float)
+            dep = np.asarray(result.departure_times, dtype=float)
+            self._depart = np.where(np.isfinite(dep), dep, np.inf)
+            for f in result.falls:
+                k = int(f.biped)
+                self._fall_time[k] = f.time
+                self._fall_body[k] = self._carried(k, f.time)
+
+    def _carried(self, k: int, time: float) -> np.ndarray:
+        """Walker ``k``'s body at ``time`` from its nearest sample at or before it (or after)."""
+        rows = np.flatnonzero(self._valid[:, k])
+        if rows.size == 0:
+            return np.full(3, np.nan)
+        i = rows[max(0, np.searchsorted(self.t[rows], time, side="right") - 1)]
+        b = self._body[i, k]
+        return b[:3] + b[3:] * (time - self.t[i])
 
     @property
     def start(self) -> float:
@@ -276,6 +326,11 @@ class Replay:
                               f"{self.end:g} time units)")
         return min(max(time, self.start), self.end)
 
+    def on_deck(self, time: float) -> np.ndarray:
+        """(P,) which bipeds are drawn at ``time`` per the arrival, departure and fall records."""
+        return ((self._arrive <= time) & (time < self._depart)
+                & (time < self._fall_time + FALL_SHOWN))
+
     def pose(self, time: float) -> Pose:
         """The state at ``time`` [time units] (see the module docstring for the interpolation)."""
         time = self.check_time(time)
@@ -294,20 +349,37 @@ class Replay:
         bridge = float(herm(sx[i, 0], sx[i, 1], sx[i + 1, 0], sx[i + 1, 1]))
         body = herm(bx[i, :, :3], bx[i, :, 3:], bx[i + 1, :, :3], bx[i + 1, :, 3:])
         p = self.result.groups
-        stance = np.empty((p, 2))
-        for j in range(p):
-            k = np.searchsorted(self._step_times[j], time, side="right") - 1
-            stance[j] = self._step_feet[j][k]
+        shown = self.on_deck(time)
+        fallen = self._fall_time <= time
+        if self.individual:
+            v0, v1 = self._valid[i], self._valid[i + 1]
+            only0, only1 = v0 & ~v1, v1 & ~v0  # the walker came or went between the samples
+            body[only0] = bx[i, only0, :3] + bx[i, only0, 3:] * (time - t[i])
+            body[only1] = bx[i + 1, only1, :3] + bx[i + 1, only1, 3:] * (time - t[i + 1])
+            drop = fallen & shown
+            if drop.any():
+                fb = self._fall_body[drop]
+                fall_z = fb[:, 2] - 0.5 * (time - self._fall_time[drop]) ** 2  # g = 1
+                body[drop] = np.column_stack([fb[:, :2], np.maximum(fall_z, FIGURE_RADIUS)])
+            shown &= np.isfinite(body[:, 0])
+            body[~shown] = np.nan
+        # Stance feet: each biped's latest step at or before ``time``, else its first foot.
+        ids = np.arange(p)
+        k = np.searchsorted(self._keys, ids * self._key_span + time, side="right") - 1
+        has = k >= 0
+        has[has] = self._steps[k[has], 1] == ids[has]
+        stance = self._first_foot.copy()
+        stance[has] = self._steps[k[has], 2:4]
         # The plan of the sample at or before ``time``, unless its step has been taken since.
         r = self.result
         s_idx = min(int(np.searchsorted(r.t, time, side="right") - 1), r.t.size - 1)
         planned = r.planned[s_idx].astype(bool).copy()
-        for j in np.flatnonzero(planned):
-            times = self._step_times[j]
-            if np.any((times > r.t[s_idx]) & (times <= time)):
-                planned[j] = False
-        prints = self._prints[self._prints[:, 0] <= time][:, 1:4]
-        return Pose(time, bridge, body, stance, r.next_foot[s_idx].copy(), planned, prints)
+        since = has.copy()
+        since[has] = self._steps[k[has], 0] > r.t[s_idx]
+        planned &= ~since & shown
+        prints = self._prints[:np.searchsorted(self._prints[:, 0], time, side="right")][:, 1:4]
+        return Pose(time, bridge, body, stance, r.next_foot[s_idx].copy(), planned, prints,
+                    shown, fallen)
 
 
 def frame_times(replay: Replay, fps: float, start: float | None = None, end: float | None = None,

@@ -66,6 +66,13 @@ class Result:
         final_state: (2 + 6P,) state at ``end_time``.
         wall_seconds: wall-clock time of the simulation [s].
         stats: engine counters (steps, events, ...).
+        arrival_times: (P,) for a crowd of individual walkers, the time each walker stepped
+            onto the deck (a grid time) [sqrt(l0/g)]; None for a P-group crowd. Optional key
+            ``arrival_times`` of the file.
+        departure_times: (P,) for a crowd of individual walkers, the time each walker left the
+            deck by the departure schedule, NaN for one that did not [sqrt(l0/g)]; a fallen
+            walker's time is its ``falls`` record. None for a P-group crowd. Optional key
+            ``departure_times`` of the file.
     """
 
     scenario: Scenario
@@ -88,6 +95,8 @@ class Result:
     final_state: np.ndarray | None = None
     wall_seconds: float = 0.0
     stats: dict = field(default_factory=dict)
+    arrival_times: np.ndarray | None = None
+    departure_times: np.ndarray | None = None
 
     # ------------------------------------------------------------------ views
     @property
@@ -121,6 +130,7 @@ class Result:
     _ARRAYS = ("t", "bridge_x", "bridge_v", "body", "foot", "next_foot", "planned", "footsteps",
                "step_frequencies", "step_lengths", "masses", "line_x", "extra_leg_work",
                "final_state")
+    _OPTIONAL = ("arrival_times", "departure_times")  # (P,) each, individual walkers only
 
     def save(self, path: str | Path) -> Path:
         """Write the result to an ``.npz`` file (arrays plus JSON metadata)."""
@@ -137,6 +147,8 @@ class Result:
             "footstep_columns": list(FOOTSTEP_COLUMNS),
         }
         arrays = {name: np.asarray(getattr(self, name)) for name in self._ARRAYS}
+        arrays.update({name: np.asarray(getattr(self, name), dtype=float)
+                       for name in self._OPTIONAL if getattr(self, name) is not None})
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, scenario=np.array(self.scenario.to_json()),
                             meta=np.array(json.dumps(meta)), **arrays)
@@ -161,6 +173,17 @@ class Result:
             meta = json.loads(str(contents.pop("meta")))
         except (ScenarioError, json.JSONDecodeError) as exc:
             raise ResultError(f"{path}: malformed metadata: {exc}") from None
+        optional = {}
+        groups = contents["body"].shape[1] if contents["body"].ndim == 3 else -1
+        for name in cls._OPTIONAL:
+            if name in contents:
+                arr = contents.pop(name)
+                if arr.shape != (groups,) or arr.dtype.kind != "f":
+                    raise ResultError(f"{path}: {name} must be {groups} floats, one per biped, "
+                                      f"got shape {arr.shape} of {arr.dtype}")
+                optional[name] = arr
+        if "arrival_times" in optional and not np.all(np.isfinite(optional["arrival_times"])):
+            raise ResultError(f"{path}: arrival_times must be finite")
         falls = [Fall(int(f["biped"]), float(f["time"]), str(f["reason"]))
                  for f in meta.get("falls", [])]
         return cls(
@@ -171,6 +194,7 @@ class Result:
             wall_seconds=float(meta["wall_seconds"]),
             stats=dict(meta.get("stats", {})),
             **{k: contents[k] for k in cls._ARRAYS},
+            **optional,
         )
 
 

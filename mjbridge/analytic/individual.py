@@ -721,6 +721,9 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         samp_armed[k, ids] = deck.armed[:deck.n]
         k += 1
     falls.sort(key=lambda f: (f.time, f.biped))
+    gone_at = np.full(p, np.nan)
+    for k, td in departed:
+        gone_at[k] = td
     footsteps = steps[:int(ctr[CT_STEPS])]  # in time order (a grid step logs walker by walker)
     stats = {"rk4_steps": int(ctr[CT_RK4]), "midstance_events": int(ctr[CT_MIDSTANCES]),
              "footsteps": int(ctr[CT_STEPS]), "timestep": h, "walkers": p,
@@ -732,4 +735,5 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         footsteps=footsteps[np.argsort(footsteps[:, hy.F_TIME], kind="stable")],
         step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
         masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=np.zeros((p, 2)),
-        falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats)
+        falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats,
+        arrival_times=arrive_at.astype(float), departure_times=gone_at)
