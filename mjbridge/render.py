@@ -85,6 +85,9 @@ TRACK_ELEVATION = -18.0  # degrees (negative: looking down)
 TRACK_HEIGHT = 0.55  # height of the point the track camera looks at [l0]
 TRACK_MIN_DISTANCE = 4.0  # track camera distance: at least this [l0]
 TRACK_DISTANCE_PER_WIDTH = 1.25  # and this times the crowd's width plus 2 l0
+FIGURES_AZIMUTH = 25.0  # camera framing many figures: degrees from +x towards +y
+FIGURES_ELEVATION = -30.0  # degrees
+FIGURES_DISTANCE_PER_LENGTH = 0.9  # distance per length of the crowd plus 2 l0
 FIGURE_RADIUS = 0.12  # drawn body of a walker or group member (a ball) [l0]
 FIGURE_LEG_RADIUS = 0.025  # its stance and swing legs [l0]
 FIGURE_QUALITY = (10, 6)  # slices and stacks of drawn balls and capsules with many figures
@@ -187,15 +190,17 @@ def _import_mujoco():
     return mujoco
 
 
-def open_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
-    """An offscreen :class:`mujoco.Renderer` of ``width`` x ``height`` pixels.
+def open_renderer(model: mujoco.MjModel, width: int, height: int,
+                  max_geom: int = 10000) -> mujoco.Renderer:
+    """An offscreen :class:`mujoco.Renderer` of ``width`` x ``height`` pixels, room for
+    ``max_geom`` geoms in its scene.
 
     Raises:
         RenderError: if the OpenGL context cannot be made.
     """
     mujoco = _import_mujoco()
     try:
-        return mujoco.Renderer(model, height, width)
+        return mujoco.Renderer(model, height, width, max_geom=max_geom)
     except Exception as exc:  # any backend failure: missing library, no display, no device
         raise RenderError(f"cannot render offscreen with MUJOCO_GL={_GL_CHOSEN}: {exc}") from None
 
@@ -433,8 +438,41 @@ def _shade(rgba: np.ndarray, factor: float, alpha: float = 1.0) -> np.ndarray:
     return np.array([*np.clip(rgb, 0, 1), alpha], dtype=np.float32)
 
 
+@dataclass(frozen=True)
+class Figures:
+    """The walkers or group members drawn at one instant, where they are drawn.
+
+    Positions are in the drawn frame: earth frame, the surface's exaggeration applied to what
+    stands on it, each figure offset by its lane and row (and, for individual walkers, wrapped
+    onto the circuit).
+
+    Attributes:
+        biped: (K,) the saved biped (walker or group) each figure draws.
+        body: (K, 3) drawn body centres [l0].
+        foot: (K, 3) drawn stance feet [l0].
+        next_foot: (K, 3) drawn planned next feet [l0] (valid where ``planned``).
+        planned: (K,) whether the next foot is planned.
+    """
+
+    biped: np.ndarray
+    body: np.ndarray
+    foot: np.ndarray
+    next_foot: np.ndarray
+    planned: np.ndarray
+
+
 class Scene:
     """The crowd model of a run, posed and drawn at any instant.
+
+    A P-group crowd is drawn as its P bipeds of the MuJoCo crowd model, or with ``members`` as
+    its N pedestrians: each group's N/P members are copies of the group's biped (members of a
+    group move identically), dealt in turn across ``LANES`` lanes of the crowd's lane spacing
+    and in rows ``ROW_SPACING`` apart along the deck. A crowd of individual walkers is always
+    drawn walker by walker, on the walking lines it was simulated on; walkers who came on
+    together in one lane are drawn in rows ``ROW_SPACING`` apart, and the walkers' distance
+    along the deck is drawn on a circuit (it is wrapped into ``[0, circuit)``, ``circuit`` long
+    enough for a row per ``LANES`` walkers every ``2 ROW_SPACING``), where the camera frames
+    them all. Either way each figure is a ball, its stance leg and its swing leg (no footprints).
 
     Args:
         result: the run.
@@ -442,13 +480,16 @@ class Scene:
         camera: ``track`` (default) or the name of a camera of ``models/scene.xml``.
         exaggerate: factor on the drawn surface displacement (see the module docstring).
         shadows: draw shadows (about twice as slow on a CPU renderer).
+        members: draw a P-group crowd's N members in lanes.
 
     Raises:
-        RenderError: for a bad size, camera or exaggeration factor, or no OpenGL.
+        RenderError: for a bad size, camera or exaggeration factor, ``members`` for individual
+            walkers, or no OpenGL.
     """
 
     def __init__(self, result: Result, width: int = 1280, height: int = 720,
-                 camera: str | None = None, exaggerate: float = 1.0, shadows: bool = False):
+                 camera: str | None = None, exaggerate: float = 1.0, shadows: bool = False,
+                 members: bool = False):
         for name, v in (("width", width), ("height", height)):
             if not (isinstance(v, (int, np.integer)) and 16 <= v <= MAX_SIZE):
                 raise RenderError(f"{name} must be a whole number of pixels from 16 to "
@@ -459,47 +500,163 @@ class Scene:
         self.mujoco = mujoco
         self.replay = Replay(result)
         self.result = result
+        if members and self.replay.individual:
+            raise RenderError("members are drawn for a P-group crowd; a crowd of individual "
+                              "walkers is always drawn walker by walker")
         self.width, self.height = int(width), int(height)
         self.exaggerate = float(exaggerate)
         self.colours = group_colours(result.groups)
         from mjbridge.mujoco import bodies
 
         self._sways = bodies.get(result.scenario.run.body).sways
-        self.model = self._compile()
+        self.drawn_figures = bool(members) or self.replay.individual
+        if self.drawn_figures:
+            self._layout()
+        self.model = self._figure_model() if self.drawn_figures else self._compile()
         self.data = mujoco.MjData(self.model)
-        self._index()
+        if self.drawn_figures:
+            self._index_surface()
+        else:
+            self._index()
         self.camera_name = DEFAULT_CAMERA if camera is None else camera
         names = [self.model.camera(i).name for i in range(self.model.ncam)]
         if self.camera_name != DEFAULT_CAMERA and self.camera_name not in names:
             raise RenderError(f"no camera {self.camera_name!r}; have "
                               f"{', '.join([DEFAULT_CAMERA, *names])}")
-        self.renderer = open_renderer(self.model, self.width, self.height)
+        room = 3 * self._fig_biped.size + 1000 if self.drawn_figures else 10000
+        self.renderer = open_renderer(self.model, self.width, self.height, room)
         flags = self.renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = bool(shadows)
         flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
         self._font = _overlay_font(self.height)
 
-    # -------------------------------------------------------------- model
-    def _compile(self) -> mujoco.MjModel:
-        """The scenario's crowd spec with render-only decorations, compiled."""
-        mujoco = self.mujoco
-        from mjbridge.analytic.setup import build_model
-        from mjbridge.mujoco import build as mjbuild
+    # -------------------------------------------------------------- figures
+    def _layout(self) -> None:
+        """Each figure's biped and its drawn offset across and along the deck."""
+        from mjbridge.analytic.individual import LANES, lane_lines
 
         r = self.result
-        if r.scenario.walkers.enabled:
-            raise RenderError("drawing a crowd of individual walkers is not supported yet; "
-                              "`mjbridge plot` draws the run")
-        crowd = build_model(r.scenario)
-        if crowd.groups != r.groups or not np.allclose(crowd.line_x, r.line_x):
-            raise ResultError("the result's bipeds do not match its scenario's crowd")
-        spec = mjbuild.build_spec(r.scenario, crowd)
-        self._build = mjbuild
+        p = r.groups
+        if self.replay.individual:
+            self._fig_biped = np.arange(p)
+            self._fig_dx = np.zeros(p)
+            rank = np.zeros(p)
+            seen: dict[tuple[float, float], int] = {}
+            for k in range(p):  # walkers who came together in one lane: a row each
+                key = (float(r.arrival_times[k]), float(r.line_x[k]))
+                rank[k] = seen.get(key, 0)
+                seen[key] = int(rank[k]) + 1
+            self._fig_dy = -ROW_SPACING * rank
+            self.circuit = max(MIN_CIRCUIT, 2.0 * ROW_SPACING * math.ceil(p / LANES))
+            self._fig_colour = self.colours
+        else:
+            n = max(p, round(float(r.scenario.crowd.pedestrians)))
+            i = np.arange(n)
+            self._fig_biped = i % p  # members of the groups in turn
+            self._fig_dx = lane_lines(n, r.scenario.crowd.lane_spacing) - r.line_x[i % p]
+            self._fig_dy = -ROW_SPACING * (i // LANES)
+            self.circuit = None
+            self._fig_colour = self.colours[i % p]
+        self._fig_lines = r.line_x[self._fig_biped] + self._fig_dx
+
+    def figures(self, pose: Pose) -> Figures:
+        """The figures drawn at ``pose`` (see :class:`Figures`)."""
+        mask = pose.shown[self._fig_biped]
+        b = self._fig_biped[mask]
+        shift = self.drawn_shift(pose)
+        off = np.column_stack([self._fig_dx[mask], self._fig_dy[mask]])
+        body = pose.body[b].copy()
+        body[:, :2] += off
+        body[:, 0] += (self.exaggerate - 1.0) * pose.bridge_x
+        if self.circuit is not None:  # individual walkers: onto the circuit
+            wrapped = np.mod(body[:, 1], self.circuit)
+            off[:, 1] += wrapped - body[:, 1]
+            body[:, 1] = wrapped
+        off[:, 0] += shift
+
+        def on_deck(xy):
+            return np.column_stack([xy + off, np.zeros(len(xy))])
+
+        return Figures(b, body, on_deck(pose.stance[b]), on_deck(pose.next_foot[b]),
+                       pose.planned[b])
+
+    def _figure_model(self) -> mujoco.MjModel:
+        """The scene and surface of the scenario without bipeds: figures are drawn as geoms."""
+        from mjbridge.mujoco import surface
+        from mjbridge.mujoco.assets import load_spec
+
+        r = self.result
+        spec = load_spec("scene.xml")
+        surface.configure(spec, r.scenario)
+        self._add_sky(spec)
+        deck = spec.geom("deck")
+        half_w = max(float(deck.size[0]), float(np.max(np.abs(self._fig_lines))) + DECK_MARGIN)
+        if self.circuit is not None:
+            y0, y1 = -DECK_MARGIN, self.circuit + DECK_MARGIN
+        else:
+            y = r.body[:, :, 1]
+            y0 = float(np.nanmin(y) + self._fig_dy.min()) - DECK_MARGIN - 1.0
+            y1 = float(np.nanmax(y)) + FOOTPRINT_AHEAD
+        deck.size = [half_w, 0.5 * (y1 - y0), deck.size[2]]
+        deck.pos = [0.0, 0.5 * (y0 + y1), deck.pos[2]]
+        if r.scenario.surface.kind != "ground":
+            self._add_rails(spec, half_w, y0, y1, deck.rgba)
+        model = spec.compile()
+        model.vis.quality.numslices, model.vis.quality.numstacks = FIGURE_QUALITY
+        model.vis.map.znear = Z_NEAR / model.stat.extent
+        model.vis.map.zfar = Z_FAR / model.stat.extent
+        return model
+
+    def _index_surface(self) -> None:
+        from mjbridge.mujoco.surface import SURFACE_JOINT
+
+        mujoco = self.mujoco
+        jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, SURFACE_JOINT)
+        self._surface_qpos = int(self.model.jnt_qposadr[jid]) if jid >= 0 else -1
+
+    def _draw_figures(self, pose: Pose) -> None:
+        """Each figure as three geoms: its ball, its stance leg and (if planned) its swing leg."""
+        mujoco = self.mujoco
+        gt = mujoco.mjtGeom
+        scn = self.renderer.scene
+        fig = self.figures(pose)
+        colours = self._fig_colour[pose.shown[self._fig_biped]]
+        ball = np.array([FIGURE_RADIUS, 0.0, 0.0])
+        eye = np.eye(3).ravel()
+        for k in range(fig.biped.size):
+            if scn.ngeom + 3 > scn.maxgeom:
+                break
+            c = colours[k]
+            self._add_geom(gt.mjGEOM_SPHERE, ball, fig.body[k], c, eye)
+            self._add_geom(gt.mjGEOM_CAPSULE, ball, fig.body[k], _shade(c, 0.55), eye)
+            mujoco.mjv_connector(scn.geoms[scn.ngeom - 1], gt.mjGEOM_CAPSULE,
+                                 FIGURE_LEG_RADIUS, fig.foot[k], fig.body[k])
+            if fig.planned[k]:
+                self._add_geom(gt.mjGEOM_CAPSULE, ball, fig.body[k], _shade(c, 1.6, 0.85), eye)
+                mujoco.mjv_connector(scn.geoms[scn.ngeom - 1], gt.mjGEOM_CAPSULE,
+                                     0.6 * FIGURE_LEG_RADIUS, fig.body[k], fig.next_foot[k])
+
+    def _add_sky(self, spec) -> None:
+        mujoco = self.mujoco
         spec.visual.global_.offwidth = self.width
         spec.visual.global_.offheight = self.height
         spec.add_texture(name="mjbridge_sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                          builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=list(SKY[0]),
                          rgb2=list(SKY[1]), width=256, height=256)
+
+    # -------------------------------------------------------------- model
+    def _compile(self) -> mujoco.MjModel:
+        """The scenario's crowd spec with render-only decorations, compiled."""
+        from mjbridge.analytic.setup import build_model
+        from mjbridge.mujoco import build as mjbuild
+
+        r = self.result
+        crowd = build_model(r.scenario)
+        if crowd.groups != r.groups or not np.allclose(crowd.line_x, r.line_x):
+            raise ResultError("the result's bipeds do not match its scenario's crowd")
+        spec = mjbuild.build_spec(r.scenario, crowd)
+        self._build = mjbuild
+        self._add_sky(spec)
         # The deck covers the walking lines and the stretch walked (never smaller than the file's).
         deck = spec.geom("deck")
         y = r.body[:, :, 1]
@@ -598,6 +755,11 @@ class Scene:
 
     def _set_pose(self, pose: Pose) -> None:
         mujoco, m, d = self.mujoco, self.model, self.data
+        if self.drawn_figures:
+            if self._surface_qpos >= 0:
+                d.qpos[self._surface_qpos] = self.drawn_shift(pose)
+            mujoco.mj_fwdPosition(m, d)
+            return
         extra = (self.exaggerate - 1.0) * pose.bridge_x
         body = pose.body.copy()
         body[:, 0] += extra
@@ -618,12 +780,32 @@ class Scene:
             return self.camera_name
         cam = self.mujoco.MjvCamera()
         cam.type = self.mujoco.mjtCamera.mjCAMERA_FREE
+        if self.drawn_figures:
+            return self._frame_figures(cam, pose)
         lines = self.result.line_x
         width = float(lines.max() - lines.min()) + 2.0
         cam.lookat[:] = [float(lines.mean()), float(pose.body[:, 1].mean()), TRACK_HEIGHT]
         cam.distance = max(TRACK_MIN_DISTANCE, TRACK_DISTANCE_PER_WIDTH * width)
         cam.azimuth = TRACK_AZIMUTH
         cam.elevation = TRACK_ELEVATION
+        return cam
+
+    def _frame_figures(self, cam, pose: Pose):
+        """A camera from behind and above one side that frames every figure's place."""
+        lines = self._fig_lines
+        width = float(lines.max() - lines.min()) + 2.0
+        if self.circuit is not None:
+            y0, y1 = 0.0, self.circuit
+        else:
+            y = pose.body[:, 1]
+            y0 = float(np.nanmin(y) + self._fig_dy.min())
+            y1 = float(np.nanmax(y))
+        length = y1 - y0 + 2.0
+        cam.lookat[:] = [float(lines.mean()), 0.5 * (y0 + y1), TRACK_HEIGHT]
+        cam.distance = max(TRACK_MIN_DISTANCE, FIGURES_DISTANCE_PER_LENGTH * length,
+                           TRACK_DISTANCE_PER_WIDTH * width)
+        cam.azimuth = FIGURES_AZIMUTH
+        cam.elevation = FIGURES_ELEVATION
         return cam
 
     def _add_geom(self, gtype, size, pos, rgba, mat=None) -> bool:
@@ -670,7 +852,10 @@ class Scene:
         pose = self.replay.pose(time)
         self._set_pose(pose)
         self.renderer.update_scene(self.data, camera=self._camera(pose))
-        self._decorate(pose)
+        if self.drawn_figures:
+            self._draw_figures(pose)
+        else:
+            self._decorate(pose)
         image = self.renderer.render()
         return self._overlay(image, pose)
 
@@ -679,18 +864,31 @@ class Scene:
         """The overlay's text at ``pose``: time, crowd, surface displacement, a coming fall."""
         sc = self.result.scenario
         kind = sc.surface.kind
-        lines = [f"t = {pose.time:.2f} time units ({units.to_si(pose.time, 'time'):.2f} s)",
-                 f"N = {sc.crowd.pedestrians:g} pedestrians as P = {self.result.groups} "
-                 f"biped{'s' if self.result.groups > 1 else ''}, {self.result.engine} engine"]
+        r = self.result
+        lines = [f"t = {pose.time:.2f} time units ({units.to_si(pose.time, 'time'):.2f} s)"]
+        if self.replay.individual:
+            rp = self.replay
+            lines.append(f"{int(pose.shown.sum())} individual walkers drawn, "
+                         f"{int((rp._arrive <= pose.time).sum())} came, "
+                         f"{int((rp._depart <= pose.time).sum())} left, "
+                         f"{int(pose.fallen.sum())} fell; {r.engine} engine")
+        else:
+            lines.append(f"N = {sc.crowd.pedestrians:g} pedestrians as P = {r.groups} "
+                         f"biped{'s' if r.groups > 1 else ''}, {r.engine} engine")
+            if self.drawn_figures:
+                lines.append(f"drawn as {self._fig_biped.size} members in lanes "
+                             "(a group's members move identically)")
         if kind == "ground":
             lines.append("rigid ground")
         else:
             x_cm = 100.0 * units.to_si(pose.bridge_x, "length")
             lines.append(f"{kind} X = {pose.bridge_x:+.5f} l0 ({x_cm:+.2f} cm)"
                          + (f", drawn x{self.exaggerate:g}" if self.exaggerate != 1 else ""))
+        who = "walker" if self.replay.individual else "biped"
         for f in self.result.falls:
-            if pose.time >= f.time - FALL_NOTICE:
-                lines.append(f"biped {f.biped} falls at t = {f.time:.2f} ({f.reason})")
+            if pose.time >= f.time - FALL_NOTICE and not (
+                    self.replay.individual and pose.time >= f.time + FALL_SHOWN):
+                lines.append(f"{who} {f.biped} falls at t = {f.time:.2f} ({f.reason})")
         return lines
 
     def _overlay(self, image: np.ndarray, pose: Pose) -> np.ndarray:
@@ -757,16 +955,16 @@ def _as_result(result: Result | str | Path) -> Result:
 
 def render_frames(result: Result | str | Path, times, *, width: int = 1280, height: int = 720,
                   camera: str | None = None, exaggerate: float = 1.0,
-                  shadows: bool = False) -> Iterator[np.ndarray]:
+                  shadows: bool = False, members: bool = False) -> Iterator[np.ndarray]:
     """Frames at the given instants: (height, width, 3) uint8 RGB arrays, one per time.
 
     Args:
         result: a run or the path of its ``.npz``.
         times: instants [time units], each within the run.
-        width, height, camera, exaggerate, shadows: see :class:`Scene`.
+        width, height, camera, exaggerate, shadows, members: see :class:`Scene`.
     """
     res = _as_result(result)
-    with Scene(res, width, height, camera, exaggerate, shadows) as scene:
+    with Scene(res, width, height, camera, exaggerate, shadows, members) as scene:
         times = [scene.replay.check_time(t) for t in np.atleast_1d(times)]
         for t in times:
             yield scene.render(t)
@@ -774,14 +972,15 @@ def render_frames(result: Result | str | Path, times, *, width: int = 1280, heig
 
 def render_frame(result: Result | str | Path, time: float, out: str | Path | None = None, *,
                  width: int = 1280, height: int = 720, camera: str | None = None,
-                 exaggerate: float = 1.0, shadows: bool = False) -> np.ndarray:
+                 exaggerate: float = 1.0, shadows: bool = False,
+                 members: bool = False) -> np.ndarray:
     """One still at ``time``, written to ``out`` (PNG or another format PIL knows) if given.
 
     Args:
         result: a run or the path of its ``.npz``.
         time: the instant [time units].
         out: image file to write.
-        width, height, camera, exaggerate, shadows: see :class:`Scene`.
+        width, height, camera, exaggerate, shadows, members: see :class:`Scene`.
 
     Returns:
         (height, width, 3) uint8 RGB frame.
@@ -799,7 +998,7 @@ def render_frame(result: Result | str | Path, time: float, out: str | Path | Non
         if out.suffix.lower() not in Image.registered_extensions():
             raise RenderError(f"cannot write a still as {out.suffix or out.name!r}: use .png")
     image = next(render_frames(res, [time], width=width, height=height, camera=camera,
-                               exaggerate=exaggerate, shadows=shadows))
+                               exaggerate=exaggerate, shadows=shadows, members=members))
     if out is not None:
         from PIL import Image
 
@@ -821,7 +1020,7 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
                  width: int = 1280, height: int = 720, camera: str | None = None,
                  exaggerate: float = 1.0, start: float | None = None, end: float | None = None,
                  progress: bool = True, *, time_scale: float = 1.0,
-                 shadows: bool = False) -> Video:
+                 shadows: bool = False, members: bool = False) -> Video:
     """Write a video of a run: frame k shows ``start + k * time_scale / fps``.
 
     Args:
@@ -835,6 +1034,7 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
         progress: show a progress bar on stderr.
         time_scale: simulated time units per second of video (1 / 0.3193 = 3.13 is real time).
         shadows: draw shadows (slower).
+        members: draw a P-group crowd's N members in lanes (see :class:`Scene`).
 
     Returns:
         A :class:`Video` record.
@@ -859,7 +1059,7 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
     mediapy.set_ffmpeg(ffmpeg_exe())
     out.parent.mkdir(parents=True, exist_ok=True)
     options = {"qp": VIDEO_QP} if codec == "h264" else {}
-    with Scene(res, width, height, camera, exaggerate, shadows) as scene, \
+    with Scene(res, width, height, camera, exaggerate, shadows, members) as scene, \
             mediapy.VideoWriter(out, (height, width), codec=codec, fps=fps, **options) as writer:
         for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
                       file=sys.stderr):
@@ -874,7 +1074,8 @@ def _cmd_render(args) -> int:
     video = render_video(args.result, args.out, fps=args.fps, width=args.width,
                          height=args.height, camera=args.camera, exaggerate=args.exaggerate,
                          start=args.start, end=args.end, progress=not args.no_progress,
-                         time_scale=args.time_scale, shadows=args.shadows)
+                         time_scale=args.time_scale, shadows=args.shadows,
+                         members=args.members)
     per100 = 100.0 * video.wall_seconds / video.frames
     print(f"wrote {video.path}: {video.frames} frames at {video.fps:g} fps, {video.width}x"
           f"{video.height}, t = {video.start:g} to {video.end:g} ({video.wall_seconds:.1f} s, "
@@ -884,7 +1085,8 @@ def _cmd_render(args) -> int:
 
 def _cmd_render_frame(args) -> int:
     render_frame(args.result, args.time, args.out, width=args.width, height=args.height,
-                 camera=args.camera, exaggerate=args.exaggerate, shadows=args.shadows)
+                 camera=args.camera, exaggerate=args.exaggerate, shadows=args.shadows,
+                 members=args.members)
     print(f"wrote {args.out}")
     return 0
 
@@ -899,6 +1101,9 @@ def _view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--exaggerate", type=float, default=1.0, metavar="K",
                    help="draw the surface displacement K times larger (default 1)")
     p.add_argument("--shadows", action="store_true", help="draw shadows (slower)")
+    p.add_argument("--members", action="store_true",
+                   help="draw a P-group crowd as its N members in lanes (each a copy of its "
+                        "group's biped); individual walkers are always drawn one by one")
 
 
 def add_parsers(sub) -> None:

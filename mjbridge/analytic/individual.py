@@ -500,6 +500,11 @@ MAX_SAMPLE_BYTES = 6 * 2**30
 LANES = 16
 
 
+def lane_lines(count: int, spacing: float) -> np.ndarray:
+    """(count,) walking lines of ``count`` walkers in turn across ``LANES`` lanes, centred [l0]."""
+    return ((np.arange(count) % LANES - 0.5 * (min(count, LANES) - 1)) * spacing).astype(float)
+
+
 def draw_walkers(scenario: Scenario, rng: np.random.Generator) -> tuple[CrowdModel, np.ndarray]:
     """The individual walkers of ``scenario``: their model arrays and arrival times.
 
@@ -528,8 +533,8 @@ def draw_walkers(scenario: Scenario, rng: np.random.Generator) -> tuple[CrowdMod
             raise GaitError(f"walker {k} (step frequency {freqs[k]:.4g}, speed "
                             f"{speeds[k]:.4g}): {exc}") from None
     gait = np.stack([gait_row(g, scenario.controller.measure_at) for g in gaits])
-    lanes = (np.arange(n) % LANES - 0.5 * (min(n, LANES) - 1)) * scenario.crowd.lane_spacing
-    model = CrowdModel(mass=masses, line_x=lanes.astype(float), gait=gait,
+    lanes = lane_lines(n, scenario.crowd.lane_spacing)
+    model = CrowdModel(mass=masses, line_x=lanes, gait=gait,
                        surf=surface_vector(scenario), ctrl=controller_vector(scenario),
                        gaits=gaits)
     return model, arrivals
@@ -722,8 +727,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         k += 1
     falls.sort(key=lambda f: (f.time, f.biped))
     gone_at = np.full(p, np.nan)
-    for k, td in departed:
-        gone_at[k] = td
+    for walker, td in departed:
+        gone_at[walker] = td
     footsteps = steps[:int(ctr[CT_STEPS])]  # in time order (a grid step logs walker by walker)
     stats = {"rk4_steps": int(ctr[CT_RK4]), "midstance_events": int(ctr[CT_MIDSTANCES]),
              "footsteps": int(ctr[CT_STEPS]), "timestep": h, "walkers": p,
