@@ -25,6 +25,7 @@ ORBIT_WINDOW = 20.0 / units.TIME_UNIT_S  # paper Fig. S1: peaks over the last 20
 #   window equal within PERIODIC_SPREAD of their mean (the orbit diagram shows one point).
 # "multi-frequency" -- otherwise (several distinct peaks: quasi-periodic or long-period motion).
 REST_RMS = 1e-3
+ONSET_LEVEL = math.sqrt(2.0) * REST_RMS  # envelope of a sinusoid of RMS REST_RMS [l0]
 DECAY_RATIO = 0.5
 PERIODIC_SPREAD = 0.02
 # A run that ended in a fall has no steady state: its regime is "fell".
@@ -38,6 +39,84 @@ def _window(result: Result, window: float) -> np.ndarray:
     return t >= t[-1] - window - 1e-9
 
 
+# Onset of sustained growth (crowds that grow during the run; any run), on the bridge's envelope
+# A(t) = sqrt(X^2 + (Xdot / omega_b)^2), exact for harmonic motion at the natural frequency and
+# independent of the sampling:
+#   L(t) = mean of log A over the trailing ONSET_SMOOTH time units (~20 bridge periods);
+#   the bridge is in motion once exp(L) reaches ONSET_LEVEL (the amplitude of a sinusoid of the
+#   "rest" RMS, REST_RMS) and stays there for ONSET_SUSTAIN time units (or to the end);
+#   the onset is where the growth that got it there began: the minimum of exp(L) before that
+#   crossing. A walker stepping off (a fall) kicks the deck; where the kick multiplies exp(L) by
+#   more than ONSET_KICK, the minimum is sought only from 2 ONSET_SMOOTH after the fall (when
+#   the kick has left both windows): what came before was that walker's own swaying.
+# None when the bridge never gets in motion.
+ONSET_SMOOTH = 60.0
+ONSET_SUSTAIN = 300.0
+ONSET_KICK = 3.0
+
+
+def envelope(result: Result) -> np.ndarray:
+    """(S,) amplitude of the bridge's oscillation, sqrt(X^2 + (Xdot/omega_b)^2) [l0]."""
+    b = result.scenario.surface.bridge
+    omega = math.sqrt(b.stiffness / b.mass) if b.stiffness > 0.0 else 1.0
+    return np.sqrt(result.bridge_x**2 + (result.bridge_v / omega) ** 2)
+
+
+def crowd_size(result: Result) -> np.ndarray:
+    """(S,) pedestrians on the deck at each sample: N for P groups; walkers on it otherwise."""
+    if not result.scenario.walkers.enabled:
+        return np.full(result.t.shape, float(result.scenario.crowd.pedestrians))
+    return np.sum(np.isfinite(result.body[:, :, 0]), axis=1).astype(float)
+
+
+def onset(result: Result) -> dict:
+    """Start of the sustained growth of the bridge amplitude that set it in motion (rule above).
+
+    Returns:
+        ``{"onset_time", "onset_pedestrians"}`` (None when there is no onset), the time [time
+        units] and the crowd size on the deck then [pedestrians].
+    """
+    none = {"onset_time": None, "onset_pedestrians": None}
+    if result.scenario.surface.kind != "bridge" or result.t.size < 3:
+        return none
+    dt = result.scenario.run.sample_interval
+    k = max(int(round(ONSET_SMOOTH / dt)), 1)
+    a = envelope(result)
+    n = a.size
+    if n < 2 * k + 1:
+        return none
+    log_a = np.log(np.maximum(a, 1e-300))
+    c = np.concatenate([[0.0], np.cumsum(log_a)])
+    smooth = np.full(n, -np.inf)
+    smooth[k - 1:] = (c[k:] - c[:-k]) / k
+    above = smooth >= math.log(ONSET_LEVEL)
+    need = int(round(ONSET_SUSTAIN / dt))
+    cross = None
+    i = 0
+    while i < n:
+        if not above[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and above[j]:
+            j += 1
+        if j - i >= need or j == n:
+            cross = i
+            break
+        i = j
+    if cross is None:
+        return none
+    first = k - 1
+    for f in result.falls:
+        before = int(np.searchsorted(result.t, f.time))
+        after = int(np.searchsorted(result.t, f.time + 2.0 * ONSET_SMOOTH))
+        if after <= cross and smooth[after] - smooth[max(before - 1, 0)] > math.log(ONSET_KICK):
+            first = max(first, after)
+    start = first + int(np.argmin(smooth[first:cross + 1]))
+    return {"onset_time": float(result.t[start]),
+            "onset_pedestrians": float(crowd_size(result)[start])}
+
+
 def phases(result: Result) -> np.ndarray:
     """(S, P) step phase of each biped, 2 pi (y - yf) / d [rad] (paper SI S6, eq. 12)."""
     y_rel = result.body[:, :, 1] - result.foot[:, :, 1]
@@ -46,7 +125,14 @@ def phases(result: Result) -> np.ndarray:
 
 def order_parameter(result: Result) -> np.ndarray:
     """(S,) Kuramoto order parameter r(t) = |mean_j exp(i phi_j)| (paper SI S6, eq. 13)."""
-    return np.abs(np.exp(1j * phases(result)).mean(axis=1))
+    z = np.exp(1j * phases(result))
+    if not result.scenario.walkers.enabled:
+        return np.abs(z.mean(axis=1))
+    on = np.isfinite(z)  # individual walkers: those on the deck
+    count = on.sum(axis=1)
+    total = np.where(on, z, 0.0).sum(axis=1)
+    return np.abs(np.divide(total, count, out=np.full(total.shape, np.nan, complex),
+                            where=count > 0))
 
 
 def steady_rms(result: Result, window: float = STEADY_WINDOW) -> float:
@@ -73,7 +159,7 @@ def orbit_peaks(result: Result, window: float = ORBIT_WINDOW) -> np.ndarray:
 
 def classify_regime(result: Result) -> str:
     """``rest``, ``multi-frequency``, ``periodic`` (thresholds above) or ``fell``."""
-    if result.falls:
+    if result.falls and not result.scenario.walkers.enabled:  # a walker stepping off ends nothing
         return "fell"
     if result.scenario.surface.kind != "bridge":
         return "rest" if steady_rms(result) < REST_RMS else "multi-frequency"
@@ -127,6 +213,8 @@ def step_widths(result: Result) -> tuple[np.ndarray, np.ndarray]:
         if rows.size == 0:
             continue
         first = result.foot[0, j, 0] if result.foot.shape[0] else result.line_x[j]
+        if not math.isfinite(first):  # a walker who arrived later starts on its walking line
+            first = result.line_x[j]
         xs = np.concatenate([[first], rows[:, 2]])
         times.append(rows[:, 0])
         widths.append(np.abs(np.diff(xs)))
@@ -165,4 +253,7 @@ def summary(result: Result) -> dict:
         "end_time": result.end_time,
         "footsteps": int(result.footsteps.shape[0]),
     }
+    size = crowd_size(result)
+    out["pedestrians_final"] = float(size[-1]) if size.size else math.nan
+    out.update(onset(result))
     return out
