@@ -1,20 +1,34 @@
 """The ``mjbridge`` command line.
 
-Subcommands: ``simulate``, ``floquet``, ``presets``. Bad input ends with one line on stderr and
-exit code 2, never a traceback.
+Subcommands: ``simulate``, ``floquet``, ``presets``, ``reproduce`` here; ``render``,
+``render-frame``, ``plot``, ``bodies``, ``sweep`` and ``sweep-status`` from their modules. Bad
+input ends with one line on stderr and exit code 2, never a traceback; output paths and sizes are
+checked before anything is computed. An unexpected internal error prints one line and the file
+its traceback was written to (exit code 1), or the traceback itself with ``--debug`` (or
+``MJBRIDGE_DEBUG=1``). SIGTERM ends a command like Ctrl-C: files being written are removed, earlier
+files are kept (exit code 143).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import math
+import os
+import signal
 import sys
+import tempfile
+import threading
 import time
+import traceback
 from pathlib import Path
 
 from mjbridge.errors import MjbridgeError, ScenarioError
 
 EXIT_USAGE = 2
+EXIT_INTERNAL = 1
+EXIT_TERMINATED = 128 + signal.SIGTERM
 
 
 class _Parser(argparse.ArgumentParser):
@@ -121,8 +135,13 @@ def scenario_from_args(args: argparse.Namespace):
 def _cmd_simulate(args) -> int:
     from mjbridge.analysis.measures import summary
     from mjbridge.engines import simulate
+    from mjbridge.files import check_output
+    from mjbridge.limits import check_run
 
+    if args.out is not None:
+        check_output(args.out, (".npz",), "result")
     scenario = scenario_from_args(args)
+    check_run(scenario)
     long_run = (scenario.run.duration * scenario.crowd.groups >= 4000
                 or scenario.run.engine != "analytic")
     start = time.perf_counter()
@@ -154,7 +173,7 @@ def _cmd_simulate(args) -> int:
         "out": str(args.out) if args.out is not None else None,
     }
     if args.json:
-        print(json.dumps(report))
+        print(json.dumps(_json_safe(report)))
         return 0
     print(f"{report['engine']} engine, {scenario.surface.kind}: N = {scenario.crowd.pedestrians:g} "
           f"pedestrians in P = {scenario.crowd.groups} groups, "
@@ -175,6 +194,17 @@ def _cmd_simulate(args) -> int:
     if args.out is not None:
         print(f"saved {args.out}")
     return 0
+
+
+def _json_safe(value):
+    """``value`` with NaN and infinities as ``null`` (strict JSON)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
 
 
 def _cmd_floquet(args) -> int:
@@ -214,7 +244,11 @@ def _cmd_presets(args) -> int:
 
 def _cmd_reproduce(args) -> int:
     from mjbridge import experiments
+    from mjbridge.files import check_folder, check_output
 
+    check_folder(args.out, what="--out")
+    if args.report is not None:
+        check_output(args.report, (".md",), "report", option="--report")
     if args.list or not args.names:
         for name in experiments.names():
             print(f"{name:10s} {experiments.describe(name)}")
@@ -250,6 +284,8 @@ def _cmd_reproduce(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mjbridge``."""
     parser = _Parser(prog="mjbridge", description="Walking crowds on a shaky surface.")
+    parser.add_argument("--debug", action="store_true",
+                        help="show the full traceback of an unexpected internal error")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
 
     sim = sub.add_parser("simulate", help="run a simulation")
@@ -296,18 +332,67 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C, so files being written are removed."""
+
+
+@contextlib.contextmanager
+def _sigterm_unwinds():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated()
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _internal_error(exc: BaseException) -> str:
+    """Write the traceback to a file in the temporary folder; returns its path."""
+    fd, path = tempfile.mkstemp(prefix="mjbridge-traceback-", suffix=".txt")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(f"mjbridge {' '.join(sys.argv[1:])}\n")
+        fh.write("".join(traceback.format_exception(exc)))
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = args.debug or os.environ.get("MJBRIDGE_DEBUG", "") not in ("", "0")
     try:
-        return args.func(args)
+        with _sigterm_unwinds():
+            return args.func(args)
     except MjbridgeError as exc:
-        print(f"mjbridge: error: {exc}", file=sys.stderr)
+        print(f"mjbridge: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError:
+        print("mjbridge: error: out of memory (the request is larger than this machine allows; "
+              "see README, Errors and limits)", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("mjbridge: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("mjbridge: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
+    except Exception as exc:  # noqa: BLE001 - anything else is a bug: one line and a file
+        if debug:
+            raise
+        where = _internal_error(exc)
+        print(f"mjbridge: internal error: {type(exc).__name__}: {_one_line(exc)} (traceback "
+              f"written to {where}; --debug shows it)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -30,12 +30,26 @@ MEASURE_AT = ("midstance", "step_end")
 X_ERROR_REFERENCES = ("stance_foot", "walking_line")
 FOOT_REFERENCES = ("stance_foot", "body")
 STEP_ENDS = ("leg_length", "duration", "forward_position")
+# Largest crowd: a footbridge mode carries thousands of pedestrians (the Millennium Bridge about
+# 2000 on its opening day, paper SI S7); a million is 400 times the paper's largest crowd and the
+# crowd then outweighs the bridge mode ~600 times, beyond which the coupled equations lose their
+# precision (the MuJoCo engine's mass matrix becomes singular at 1e30).
+MAX_PEDESTRIANS = 1e6
+
+
+def _shown(value: Any) -> str:
+    """A bad value for a message: its repr, cut to one short line."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else f"{text[:57]}..."
 
 
 def _finite(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{name} must be a number, got {value!r}")
-    value = float(value)
+        raise ScenarioError(f"{name} must be a number, got {_shown(value)}")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ScenarioError(f"{name} must be finite, got {_shown(value)}") from None
     if not math.isfinite(value):
         raise ScenarioError(f"{name} must be finite, got {value}")
     return value
@@ -56,14 +70,15 @@ def _non_negative(name: str, value: Any) -> float:
 
 
 def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ScenarioError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+    if not isinstance(value, str) or value not in choices:
+        raise ScenarioError(f"{name} must be one of {', '.join(choices)}; got {_shown(value)}")
     return value
 
 
 def _integer(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
-        raise ScenarioError(f"{name} must be a whole number, got {value!r}")
+    if (isinstance(value, bool) or not isinstance(value, (int, float))
+            or (isinstance(value, float) and not math.isfinite(value)) or int(value) != value):
+        raise ScenarioError(f"{name} must be a whole number, got {_shown(value)}")
     value = int(value)
     if value < minimum:
         raise ScenarioError(f"{name} must be at least {minimum}, got {value}")
@@ -273,10 +288,15 @@ class CrowdParams:
 
     def __post_init__(self):
         _set(self, "pedestrians", _positive("crowd.pedestrians", self.pedestrians))
+        if self.pedestrians > MAX_PEDESTRIANS:
+            raise ScenarioError(
+                f"crowd.pedestrians {self.pedestrians:g} is more than {MAX_PEDESTRIANS:g}: no "
+                "footbridge carries such a crowd (the Millennium Bridge about 2000), and the "
+                "coupled equations lose their precision beyond it")
         _set(self, "groups", _integer("crowd.groups", self.groups, 1))
         if self.groups > self.pedestrians:
             raise ScenarioError(
-                f"crowd.groups ({self.groups}) cannot exceed crowd.pedestrians "
+                f"crowd.groups ({self.groups:.6g}) cannot exceed crowd.pedestrians "
                 f"({self.pedestrians:g}): each simulated biped carries N/P >= 1 pedestrians"
             )
         _set(self, "frequency_sd", _non_negative("crowd.frequency_sd", self.frequency_sd))
@@ -315,7 +335,7 @@ class RunParams:
         _set(self, "sample_interval", _positive("run.sample_interval", self.sample_interval))
         _set(self, "timestep", _positive("run.timestep", self.timestep))
         _choice("run.engine", self.engine, ENGINES)
-        if not isinstance(self.body, str) or not self.body:
+        if not isinstance(self.body, str) or not self.body.strip() or len(self.body) > 100:
             raise ScenarioError("run.body must be the name of a body model (mjbridge bodies)")
         if self.body != "point-mass" and self.engine != "mujoco":
             raise ScenarioError(f"run.body {self.body!r} needs run.engine 'mujoco' (the "
@@ -462,13 +482,15 @@ class Scenario:
 
     def save(self, path: str | Path) -> Path:
         """Write to ``path``; ``.toml`` or ``.json`` chooses the format."""
+        from mjbridge.files import write_text
+
         path = Path(path)
         if path.suffix == ".toml":
             import tomli_w
 
-            path.write_text(tomli_w.dumps(self.to_dict()))
+            write_text(path, tomli_w.dumps(self.to_dict()))
         elif path.suffix == ".json":
-            path.write_text(json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n")
+            write_text(path, json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n")
         else:
             raise ScenarioError(f"scenario files end in .toml or .json, not {path.suffix!r}")
         return path
@@ -476,20 +498,38 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
         """Read a ``.toml`` or ``.json`` scenario file (unset settings take defaults)."""
-        path = Path(path)
-        if not path.is_file():
-            raise ScenarioError(f"scenario file not found: {path}")
-        text = path.read_text()
-        if path.suffix == ".toml":
-            try:
-                data = tomllib.loads(text)
-            except tomllib.TOMLDecodeError as exc:
-                raise ScenarioError(f"malformed scenario file {path}: {exc}") from None
+        data = read_table(path, "scenario file")
+        try:
             return cls.from_dict(data)
-        if path.suffix == ".json":
-            try:
-                data = json.loads(text)
-            except json.JSONDecodeError as exc:
-                raise ScenarioError(f"malformed scenario file {path}: {exc}") from None
-            return cls.from_dict(data)
-        raise ScenarioError(f"scenario files end in .toml or .json, not {path.suffix!r}")
+        except ScenarioError as exc:
+            raise ScenarioError(f"scenario file {path}: {exc}") from None
+
+
+def read_table(path: str | Path, what: str) -> dict:
+    """The top-level table of a TOML or JSON input file (chosen by its extension).
+
+    Raises:
+        ScenarioError: missing, unreadable, not UTF-8 text, malformed, too deeply nested, or not
+            a table at the top.
+    """
+    from mjbridge.errors import MjbridgeError
+    from mjbridge.files import read_text
+
+    path = Path(path)
+    if path.suffix not in (".toml", ".json"):
+        raise ScenarioError(f"{what} {path}: must end in .toml or .json, not "
+                            f"{path.suffix or 'no extension'!r}")
+    try:
+        text = read_text(path, what)
+    except MjbridgeError as exc:
+        raise ScenarioError(str(exc)) from None
+    try:
+        data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise ScenarioError(f"malformed {what} {path}: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{what} {path} is nested too deeply") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{what} {path} must hold a table of settings at the top, not "
+                            f"{type(data).__name__}")
+    return data

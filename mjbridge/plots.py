@@ -15,6 +15,7 @@ import numpy as np
 from mjbridge import units
 from mjbridge.analysis import measures
 from mjbridge.errors import MjbridgeError, ResultError
+from mjbridge.files import atomic_open, check_output
 from mjbridge.result import Result
 
 DEFAULT_SIZE = (1200, 1000)  # width, height [pixels]
@@ -48,19 +49,19 @@ def plot_result(result: Result | str | Path, out: str | Path, *, width: int = DE
         The path written.
 
     Raises:
-        ResultError: missing or unreadable file, a result with fewer than two samples.
+        ResultError: missing, unreadable or invalid file; a result with fewer than two
+            samples that did not end in a fall (a run that fell that early is drawn as a figure
+            stating the fall).
         PlotError: bad size or format.
     """
-    out = Path(out)
-    if out.suffix.lower() not in FIGURE_SUFFIXES:
-        raise PlotError(f"cannot write a figure as {out.suffix or out.name!r}: use "
-                        f"{', '.join(FIGURE_SUFFIXES)}")
+    out = check_output(out, FIGURE_SUFFIXES, "figure", make_parents=True,
+                       error=PlotError)
     for name, v in (("width", width), ("height", height)):
         if not (isinstance(v, (int, np.integer)) and 200 <= v <= 10000):
             raise PlotError(f"{name} must be a whole number of pixels from 200 to 10000, "
                             f"got {v!r}")
     res = result if isinstance(result, Result) else Result.load(result)
-    if res.t.size < 2:
+    if res.t.size < 2 and not res.falls:
         raise ResultError("the result has fewer than two samples: nothing to plot")
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -70,6 +71,16 @@ def plot_result(result: Result | str | Path, out: str | Path, *, width: int = DE
     kind = sc.surface.kind
     fig = Figure(figsize=(width / DPI, height / DPI), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
+    if res.t.size < 2:  # fell before a second sample: the figure states the fall
+        f = res.falls[0]
+        fig.suptitle(f"{kind}, N = {sc.crowd.pedestrians:g} pedestrians as P = {res.groups} "
+                     f"bipeds, {res.engine} engine, seed {sc.crowd.seed}")
+        ax = fig.subplots()
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, f"biped {f.biped} fell at t = {f.time:.3g} ({f.reason}),\n"
+                f"with {res.t.size} sample(s) saved: no time series to draw",
+                ha="center", va="center", fontsize="large")
+        return _save(fig, out)
     ax_x, ax_r, ax_w, ax_f = fig.subplots(4, 1, gridspec_kw={"height_ratios": [1, 1, 1, 1.1]})
     title = (f"{kind}, N = {sc.crowd.pedestrians:g} pedestrians as P = {res.groups} bipeds, "
              f"{res.engine} engine, seed {sc.crowd.seed}")
@@ -130,12 +141,17 @@ def plot_result(result: Result | str | Path, out: str | Path, *, width: int = DE
     ax_f.grid(alpha=0.3)
     ax_f.legend(fontsize="small", loc="upper right")
 
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
+    return _save(fig, out)
+
+
+def _save(fig, out: Path) -> Path:
+    with atomic_open(out, "wb") as fh:
+        fig.savefig(fh, dpi=DPI, format=out.suffix.lower().lstrip("."))
     return out
 
 
 def _cmd_plot(args) -> int:
+    check_output(args.out, FIGURE_SUFFIXES, "figure")
     path = plot_result(args.result, args.out, width=args.width, height=args.height)
     print(f"wrote {path}")
     return 0

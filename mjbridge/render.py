@@ -57,6 +57,8 @@ import numpy as np
 
 from mjbridge import units
 from mjbridge.errors import MjbridgeError, ResultError
+from mjbridge.files import atomic_open, atomic_path, check_output
+from mjbridge.limits import MAX_FRAMES, check_count
 from mjbridge.result import Result
 
 if TYPE_CHECKING:
@@ -69,6 +71,7 @@ GL_BACKENDS = ("egl", "osmesa")  # tried in this order when MUJOCO_GL is unset
 VIDEO_SUFFIXES = {".mp4": "h264", ".gif": "gif"}
 VIDEO_QP = 20  # H.264 constant quantiser (mediapy's default below 640x480; 28 above)
 MAX_SIZE = 4096  # largest frame side [pixels]
+STILL_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")  # PIL writes these
 
 # Look of the scene (lengths in l0 = 1 m).
 FOOTPRINT_HALF = (0.05, 0.11, 0.003)  # half width, half length, half thickness of a footprint
@@ -337,7 +340,9 @@ def frame_times(replay: Replay, fps: float, start: float | None = None, end: flo
     if t1 <= t0:
         raise ResultError(f"nothing to show from t = {t0:g} to t = {t1:g}")
     dt = time_scale / fps
-    count = max(1, math.ceil((t1 - t0) / dt - 1e-6))
+    count = check_count(max(1.0, math.ceil((t1 - t0) / dt - 1e-6)), MAX_FRAMES,
+                        "video frames", f"{t1 - t0:g} time units at fps {fps:g} and time scale "
+                        f"{time_scale:g}")
     return t0 + dt * np.arange(count)
 
 
@@ -715,21 +720,19 @@ def render_frame(result: Result | str | Path, time: float, out: str | Path | Non
         ResultError: missing or unreadable file, ``time`` outside the run.
         RenderError: bad size, camera, factor or output format.
     """
+    if out is not None:
+        out = check_output(out, STILL_SUFFIXES, "still", make_parents=True,
+                           error=RenderError)
     res = _as_result(result)
     Replay(res).check_time(time)
-    if out is not None:
-        out = Path(out)
-        from PIL import Image
-
-        if out.suffix.lower() not in Image.registered_extensions():
-            raise RenderError(f"cannot write a still as {out.suffix or out.name!r}: use .png")
     image = next(render_frames(res, [time], width=width, height=height, camera=camera,
                                exaggerate=exaggerate, shadows=shadows))
     if out is not None:
         from PIL import Image
 
-        out.parent.mkdir(parents=True, exist_ok=True)
-        Image.fromarray(image).save(out)
+        with atomic_open(out, "wb") as fh:
+            Image.fromarray(image).save(fh, format=Image.registered_extensions()[
+                out.suffix.lower()])
     return image
 
 
@@ -772,23 +775,24 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
     from tqdm import tqdm
 
     wall = _time.perf_counter()
+    out = check_output(out, tuple(VIDEO_SUFFIXES), "video", make_parents=True,
+                           error=RenderError)
+    codec = VIDEO_SUFFIXES[out.suffix.lower()]
     res = _as_result(result)
-    out = Path(out)
-    codec = VIDEO_SUFFIXES.get(out.suffix.lower())
-    if codec is None:
-        raise RenderError(f"cannot write a video as {out.suffix or out.name!r}: use "
-                          f"{' or '.join(VIDEO_SUFFIXES)}")
     if codec == "h264" and (width % 2 or height % 2):
         raise RenderError(f"an .mp4 needs an even width and height, got {width}x{height}")
     times = frame_times(Replay(res), fps, start, end, time_scale)
     mediapy.set_ffmpeg(ffmpeg_exe())
-    out.parent.mkdir(parents=True, exist_ok=True)
     options = {"qp": VIDEO_QP} if codec == "h264" else {}
+    # The video is encoded into a hidden file beside ``out`` and renamed over it once ffmpeg has
+    # finished: an interrupted render leaves no playable partial video at ``out``.
     with Scene(res, width, height, camera, exaggerate, shadows) as scene, \
-            mediapy.VideoWriter(out, (height, width), codec=codec, fps=fps, **options) as writer:
-        for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
-                      file=sys.stderr):
-            writer.add_image(scene.render(t))
+            atomic_path(out) as tmp:
+        with mediapy.VideoWriter(tmp, (height, width), codec=codec, fps=fps,
+                                 **options) as writer:
+            for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
+                          file=sys.stderr):
+                writer.add_image(scene.render(t))
     return Video(out, int(times.size), float(fps), float(times[0]),
                  float(times[0] + times.size * time_scale / fps), int(width), int(height),
                  _time.perf_counter() - wall)
@@ -796,6 +800,7 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
 
 # ---------------------------------------------------------------------------- command line
 def _cmd_render(args) -> int:
+    check_output(args.out, tuple(VIDEO_SUFFIXES), "video")
     video = render_video(args.result, args.out, fps=args.fps, width=args.width,
                          height=args.height, camera=args.camera, exaggerate=args.exaggerate,
                          start=args.start, end=args.end, progress=not args.no_progress,
@@ -808,6 +813,7 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_render_frame(args) -> int:
+    check_output(args.out, STILL_SUFFIXES, "still")
     render_frame(args.result, args.time, args.out, width=args.width, height=args.height,
                  camera=args.camera, exaggerate=args.exaggerate, shadows=args.shadows)
     print(f"wrote {args.out}")

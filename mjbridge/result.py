@@ -8,6 +8,8 @@ with ``allow_pickle=False``.
 from __future__ import annotations
 
 import json
+import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +22,7 @@ FOOTSTEP_COLUMNS = ("time", "biped", "foot_x", "foot_y", "push_off", "heel_strik
                     "push_work", "heel_work", "push_lateral", "heel_lateral", "extra_pos_work",
                     "extra_neg_work")
 FORMAT_VERSION = 1
+_DTYPES = {"planned": np.bool_}  # every other saved array is float64
 
 
 @dataclass(frozen=True)
@@ -123,7 +126,13 @@ class Result:
                "final_state")
 
     def save(self, path: str | Path) -> Path:
-        """Write the result to an ``.npz`` file (arrays plus JSON metadata)."""
+        """Write the result to an ``.npz`` file (arrays plus JSON metadata), atomically.
+
+        The file appears whole or not at all (:func:`mjbridge.files.atomic_open`): an
+        interrupted save leaves an earlier file at ``path`` as it was.
+        """
+        from mjbridge.files import atomic_open
+
         path = Path(path)
         if path.suffix != ".npz":
             raise ResultError(f"results are saved as .npz files, not {path.suffix or path.name!r}")
@@ -136,44 +145,212 @@ class Result:
             "stats": self.stats,
             "footstep_columns": list(FOOTSTEP_COLUMNS),
         }
-        arrays = {name: np.asarray(getattr(self, name)) for name in self._ARRAYS}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, scenario=np.array(self.scenario.to_json()),
-                            meta=np.array(json.dumps(meta)), **arrays)
+        arrays = {name: np.asarray(getattr(self, name), dtype=_DTYPES.get(name, np.float64))
+                  for name in self._ARRAYS}
+        with atomic_open(path, "wb") as fh:
+            np.savez_compressed(fh, scenario=np.array(self.scenario.to_json()),
+                                meta=np.array(json.dumps(meta)), **arrays)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> Result:
-        """Read a result written by :meth:`save` (``allow_pickle=False``)."""
-        path = Path(path)
-        if not path.is_file():
-            raise ResultError(f"result file not found: {path}")
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                contents = {k: data[k] for k in data.files}
-        except (OSError, ValueError) as exc:
-            raise ResultError(f"cannot read result file {path}: {exc}") from None
-        missing = [k for k in ("scenario", "meta", *cls._ARRAYS) if k not in contents]
-        if missing:
-            raise ResultError(f"{path} is not an mjbridge result (missing {', '.join(missing)})")
-        try:
-            scenario = Scenario.from_json(str(contents.pop("scenario")))
-            meta = json.loads(str(contents.pop("meta")))
-        except (ScenarioError, json.JSONDecodeError) as exc:
-            raise ResultError(f"{path}: malformed metadata: {exc}") from None
-        falls = [Fall(int(f["biped"]), float(f["time"]), str(f["reason"]))
-                 for f in meta.get("falls", [])]
-        return cls(
-            scenario=scenario,
-            engine=meta["engine"],
-            falls=falls,
-            end_time=float(meta["end_time"]),
-            wall_seconds=float(meta["wall_seconds"]),
-            stats=dict(meta.get("stats", {})),
-            **{k: contents[k] for k in cls._ARRAYS},
-        )
+        """Read and validate a result written by :meth:`save` (never unpickled).
+
+        Raises:
+            ResultError: the file is missing, not an mjbridge result, damaged (truncated,
+                altered), inconsistent (keys, dtypes, shapes against each other and against its
+                scenario, non-finite values) or larger than the memory limit.
+        """
+        return _read(cls, Path(path))
 
 
 def load_result(path: str | Path) -> Result:
     """Read a saved :class:`Result` (see :meth:`Result.load`)."""
     return Result.load(path)
+
+
+# --------------------------------------------------------------------------- reading and checking
+_STRINGS = ("scenario", "meta")
+_MAX_TEXT = 16 * 2**20  # bytes of the JSON members
+
+
+def _bad(path: Path, what: str) -> ResultError:
+    return ResultError(f"{path}: {what}".replace("\n", " "))
+
+
+def _members(path: Path) -> dict[str, np.ndarray]:
+    """The arrays of a result file, each checked from its header before it is read."""
+    from numpy.lib import format as npy
+
+    from mjbridge.limits import LimitError, check_memory
+
+    expected = {*_STRINGS, *Result._ARRAYS}
+    out: dict[str, np.ndarray] = {}
+    with zipfile.ZipFile(path) as zf:
+        infos = zf.infolist()
+        names = [i.filename for i in infos]
+        extra = sorted({n for n in names if n[:-4] not in expected or not n.endswith(".npy")})
+        if extra:
+            raise _bad(path, f"not an mjbridge result (unexpected member(s) {', '.join(extra)})")
+        if len(set(names)) != len(names):
+            raise _bad(path, "not an mjbridge result (a member appears twice)")
+        missing = sorted(expected - {n[:-4] for n in names})
+        if missing:
+            raise _bad(path, f"not an mjbridge result (missing {', '.join(missing)})")
+        headers = {}
+        for info in infos:
+            key = info.filename[:-4]
+            with zf.open(info) as fh:
+                version = npy.read_magic(fh)
+                if version == (1, 0):
+                    shape, fortran, dtype = npy.read_array_header_1_0(fh)
+                elif version == (2, 0):
+                    shape, fortran, dtype = npy.read_array_header_2_0(fh)
+                else:
+                    raise _bad(path, f"{key}: unsupported array format version {version}")
+            if dtype.hasobject or dtype.fields is not None:
+                raise _bad(path, f"{key}: array of Python objects or records ({dtype})")
+            want = _member_kind(key)
+            if want == "text":
+                ok = dtype.kind == "U" and shape == ()
+            else:
+                ok = dtype == np.dtype(want)
+            if not ok:
+                raise _bad(path, f"{key}: dtype {dtype} shape {shape}, expected "
+                                 f"{'a text scalar' if want == 'text' else np.dtype(want)}")
+            nbytes = math.prod(shape) * dtype.itemsize
+            if nbytes > info.file_size:
+                raise _bad(path, f"{key}: its header claims {nbytes} bytes of data but the "
+                                 f"member holds {info.file_size}")
+            if want == "text" and nbytes > 4 * _MAX_TEXT:
+                raise _bad(path, f"{key}: {nbytes} bytes of text, more than allowed")
+            headers[key] = nbytes
+        try:
+            check_memory(sum(headers.values()), "reading the result", f"file {path}")
+        except LimitError as exc:
+            raise _bad(path, str(exc)) from None
+        for info in infos:
+            with zf.open(info) as fh:
+                out[info.filename[:-4]] = npy.read_array(fh, allow_pickle=False)
+    return out
+
+
+def _member_kind(key: str) -> str:
+    if key in _STRINGS:
+        return "text"
+    return "?" if key == "planned" else "<f8"
+
+
+def _read(cls, path: Path) -> Result:
+    if not path.exists():
+        raise ResultError(f"result file not found: {path}")
+    if not path.is_file():
+        raise ResultError(f"{path} is not a regular file")
+    try:
+        if path.stat().st_size == 0:
+            raise _bad(path, "empty file, not an mjbridge result")
+        contents = _members(path)
+    except ResultError:
+        raise
+    except zipfile.BadZipFile as exc:
+        raise ResultError(f"cannot read result file {path}: damaged or not a .npz ({exc})") \
+            from None
+    except Exception as exc:  # noqa: BLE001 - zlib, EOF, CRC, header errors: all damage
+        raise ResultError(f"cannot read result file {path}: damaged "
+                          f"({type(exc).__name__}: {exc})".replace("\n", " ")) from None
+    try:
+        scenario = Scenario.from_json(str(contents.pop("scenario")))
+    except (ScenarioError, RecursionError) as exc:
+        raise _bad(path, f"bad scenario in the file: {exc}") from None
+    try:
+        meta = json.loads(str(contents.pop("meta")))
+    except (ValueError, RecursionError) as exc:
+        raise _bad(path, f"bad metadata JSON: {exc}") from None
+    fields = _check_meta(path, meta, scenario)
+    _check_arrays(path, contents, scenario, fields)
+    return cls(scenario=scenario, **fields, **{k: contents[k] for k in cls._ARRAYS})
+
+
+def _number(path: Path, key: str, value, *, minimum: float = 0.0) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value < minimum:
+        raise _bad(path, f"metadata {key} must be a finite number >= {minimum:g}, "
+                         f"got {value!r}"[:200])
+    return float(value)
+
+
+def _check_meta(path: Path, meta, scenario: Scenario) -> dict:
+    from mjbridge.params import ENGINES
+
+    if not isinstance(meta, dict):
+        raise _bad(path, f"metadata must be a JSON object, got {type(meta).__name__}")
+    for key in ("format_version", "engine", "falls", "end_time", "wall_seconds"):
+        if key not in meta:
+            raise _bad(path, f"metadata lacks {key!r}")
+    if meta["format_version"] != FORMAT_VERSION:
+        raise _bad(path, f"format version {meta['format_version']!r}; this mjbridge reads "
+                         f"{FORMAT_VERSION}")
+    if meta["engine"] not in ENGINES:
+        raise _bad(path, f"metadata engine must be one of {', '.join(ENGINES)}")
+    if meta.get("footstep_columns", list(FOOTSTEP_COLUMNS)) != list(FOOTSTEP_COLUMNS):
+        raise _bad(path, "metadata footstep_columns differ from this mjbridge's")
+    end_time = _number(path, "end_time", meta["end_time"])
+    if end_time > scenario.run.duration * (1 + 1e-9) + scenario.run.timestep:
+        raise _bad(path, f"end_time {end_time:g} is past the scenario's run.duration "
+                         f"{scenario.run.duration:g}")
+    stats = meta.get("stats", {})
+    if not isinstance(stats, dict):
+        raise _bad(path, "metadata stats must be a JSON object")
+    falls = meta["falls"]
+    if not isinstance(falls, list):
+        raise _bad(path, "metadata falls must be a list")
+    out = []
+    p = scenario.crowd.groups
+    for k, f in enumerate(falls):
+        if not (isinstance(f, dict) and isinstance(f.get("biped"), int)
+                and not isinstance(f.get("biped"), bool) and 0 <= f["biped"] < p
+                and isinstance(f.get("reason"), str)):
+            raise _bad(path, f"metadata falls[{k}] must be {{biped: 0..{p - 1}, time, reason}}")
+        t = _number(path, f"falls[{k}].time", f.get("time"))
+        if t > end_time + 1e-9:
+            raise _bad(path, f"falls[{k}].time {t:g} is after end_time {end_time:g}")
+        out.append(Fall(f["biped"], t, f["reason"]))
+    return {"engine": meta["engine"], "falls": out, "end_time": end_time,
+            "wall_seconds": _number(path, "wall_seconds", meta["wall_seconds"]),
+            "stats": dict(stats)}
+
+
+def _check_arrays(path: Path, a: dict[str, np.ndarray], scenario: Scenario, meta: dict) -> None:
+    p = scenario.crowd.groups
+    s = a["t"].shape[0] if a["t"].ndim == 1 else -1
+    f = a["footsteps"].shape[0] if a["footsteps"].ndim == 2 else -1
+    shapes = {"t": (s,), "bridge_x": (s,), "bridge_v": (s,), "body": (s, p, 6),
+              "foot": (s, p, 2), "next_foot": (s, p, 2), "planned": (s, p),
+              "footsteps": (f, len(FOOTSTEP_COLUMNS)), "step_frequencies": (p,),
+              "step_lengths": (p,), "masses": (p,), "line_x": (p,), "extra_leg_work": (p, 2),
+              "final_state": (2 + 6 * p,)}
+    for key, want in shapes.items():
+        if a[key].shape != want or -1 in want:
+            raise _bad(path, f"{key} has shape {a[key].shape}, expected {want} (P = {p} groups "
+                             "of its scenario)")
+    for key in shapes:
+        if key != "planned" and not np.isfinite(a[key]).all():
+            raise _bad(path, f"{key} holds non-finite values (NaN or infinity)")
+    t = a["t"]
+    if s and (t[0] < 0 or np.any(np.diff(t) <= 0)):
+        raise _bad(path, "sample times t must start at or after 0 and increase")
+    limit = math.floor(scenario.run.duration / scenario.run.sample_interval) + 2
+    if s > limit:
+        raise _bad(path, f"{s} samples, more than run.duration / run.sample_interval allows")
+    end = meta["end_time"]
+    if s and t[-1] > end + 1e-6:
+        raise _bad(path, f"last sample time {t[-1]:g} is after end_time {end:g}")
+    steps = a["footsteps"]
+    if f and (np.any(steps[:, 0] < 0) or np.any(steps[:, 0] > end + 1e-6)):
+        raise _bad(path, "footstep times lie outside the run")
+    if f and (np.any(steps[:, 1] != np.round(steps[:, 1]))
+              or np.any(steps[:, 1] < 0) or np.any(steps[:, 1] >= p)):
+        raise _bad(path, f"footstep biped numbers must be whole numbers 0 to {p - 1}")
+    for key in ("step_frequencies", "step_lengths", "masses"):
+        if np.any(a[key] <= 0):
+            raise _bad(path, f"{key} must be positive")

@@ -150,7 +150,18 @@ def step_width_stats(result: Result, window: float = STEADY_WINDOW) -> dict:
 
 
 def summary(result: Result) -> dict:
-    """Headline numbers of a run (non-dimensional)."""
+    """Headline numbers of a run (non-dimensional).
+
+    A run that fell before its first sample has no time series: its RMS, order parameters and
+    dominant frequency are NaN and its regime is ``fell``.
+    """
+    if result.t.size == 0:
+        return {"bridge_rms": math.nan, "order_parameter": math.nan,
+                "order_parameter_mean": math.nan, "regime": "fell" if result.falls else "rest",
+                "dominant_frequency": math.nan, "orbit_peaks": [],
+                "step_width": step_width_stats(result),
+                "fallen": [f.to_dict() for f in result.falls], "end_time": result.end_time,
+                "footsteps": int(result.footsteps.shape[0])}
     r = order_parameter(result)
     out = {
         "bridge_rms": steady_rms(result),

@@ -56,6 +56,7 @@ def reproduce(name: str, *, out: str | Path = "reproduction", quick: bool = Fals
     """
     from mjbridge.experiments import figures
     from mjbridge.experiments.paper import EXPERIMENTS, Context
+    from mjbridge.files import write_text
     from mjbridge.presets import preset as preset_scenario
 
     base = preset_scenario(preset)  # unknown presets fail before anything runs
@@ -70,7 +71,7 @@ def reproduce(name: str, *, out: str | Path = "reproduction", quick: bool = Fals
                     "step_frequency": base.biped.step_frequency,
                     "wall_seconds": time.perf_counter() - start}
     path = out / f"{name}.json"
-    path.write_text(json.dumps(data, indent=1))
+    write_text(path, json.dumps(data, indent=1))
     saved = json.loads(path.read_text())  # the figure is drawn from the saved file
     figures.PLOTTERS[name](saved, out / f"{name}.png")
     return data["headline"]

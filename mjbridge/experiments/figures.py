@@ -17,9 +17,14 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
+    from mjbridge.files import atomic_open
+
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    try:
+        with atomic_open(path, "wb") as fh:
+            fig.savefig(fh, dpi=110, format=Path(path).suffix.lstrip(".") or "png")
+    finally:
+        _plt().close(fig)
     return path
 
 

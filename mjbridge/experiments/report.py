@@ -352,6 +352,6 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
 
 def write(folder: str | Path, path: str | Path, figure_dir: str | None = None) -> Path:
     """Write the report to ``path``."""
-    path = Path(path)
-    path.write_text(build(folder, figure_dir))
-    return path
+    from mjbridge.files import write_text
+
+    return write_text(path, build(folder, figure_dir))

@@ -1,0 +1,126 @@
+"""Size limits: how much a request would allocate, estimated before anything is allocated.
+
+A run's memory is estimated from its scenario (:func:`run_bytes`), a saved result's from the
+array headers of its file, a video's from its frame count, a sweep's from its point count. A
+request over a limit is refused with the limit and the setting that causes it
+(:class:`LimitError`, one line, exit code 2), instead of allocating until the machine fails.
+
+Limits:
+
+* memory: :func:`memory_budget`, 80 % of the memory available when the request is made
+  (``MemAvailable`` of ``/proc/meminfo``; the physical memory where that is unknown), or the
+  number of bytes in the environment variable ``MJBRIDGE_MAX_MEMORY``;
+* video frames: ``MAX_FRAMES`` (about 55 minutes at 30 frames per second);
+* sweep points: ``MAX_POINTS`` per sweep file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from mjbridge.errors import MjbridgeError
+
+MAX_FRAMES = 100_000  # frames of one video (a frame takes ~0.02-0.1 s to draw and encode)
+MAX_POINTS = 100_000  # points of one sweep (each is a simulation and a file in the store)
+MEMORY_FRACTION = 0.8  # share of the available memory one request may use
+_GROUP_BYTES = {"analytic": 64 * 2**10, "accurate": 64 * 2**10, "mujoco": 2**20}  # per biped
+
+
+class LimitError(MjbridgeError):
+    """A request would need more memory, frames or points than the limits allow."""
+
+
+def _available_bytes() -> int:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 2**33
+
+
+def memory_budget() -> int:
+    """Bytes one request may allocate (see the module docstring)."""
+    text = os.environ.get("MJBRIDGE_MAX_MEMORY")
+    if text:
+        try:
+            value = int(float(text))
+        except ValueError:
+            raise LimitError(f"MJBRIDGE_MAX_MEMORY must be a number of bytes, got {text!r}") \
+                from None
+        if value <= 0:
+            raise LimitError(f"MJBRIDGE_MAX_MEMORY must be positive, got {text!r}")
+        return value
+    return int(MEMORY_FRACTION * _available_bytes())
+
+
+def _human(n: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} EiB"  # pragma: no cover
+
+
+def samples(scenario) -> int:
+    """Number of saved samples of a run, ``duration / sample_interval + 1``."""
+    return int(math.floor(scenario.run.duration / scenario.run.sample_interval)) + 1
+
+
+def run_bytes(scenario) -> float:
+    """Estimated peak memory of simulating ``scenario`` and summarising its result [bytes].
+
+    Per sample: the engine's recorder (state, feet, plans) and the result's copy of it, plus the
+    measures' phase arrays, about 200 bytes per biped; per step: the footstep table (12 columns
+    of 8 bytes, allocated for 1.5 times the nominal step count, and copied once); per biped: the
+    engine's fixed state (``_GROUP_BYTES``).
+    """
+    p = scenario.crowd.groups
+    f_max = scenario.biped.step_frequency + 6.0 * scenario.crowd.frequency_sd
+    steps = p * (scenario.run.duration * f_max * 1.5 + 8)
+    return (samples(scenario) * (24.0 + 200.0 * p) + 2.0 * steps * 12 * 8
+            + p * _GROUP_BYTES.get(scenario.run.engine, 2**20))
+
+
+def check_memory(need: float, what: str, setting: str) -> None:
+    """Refuse a request that needs more than :func:`memory_budget`.
+
+    Args:
+        need: estimated bytes.
+        what: what needs them ("the run", "the result file").
+        setting: the settings that make it so, for the message.
+
+    Raises:
+        LimitError: ``need`` exceeds the budget.
+    """
+    budget = memory_budget()
+    if not math.isfinite(need) or need > budget:
+        raise LimitError(f"{what} would need about {_human(need)} of memory, more than the "
+                         f"{_human(budget)} allowed ({setting}; the limit is 80% of the available "
+                         "memory, or MJBRIDGE_MAX_MEMORY bytes)")
+
+
+def check_run(scenario) -> None:
+    """Refuse a scenario whose run would not fit in memory (see :func:`run_bytes`)."""
+    run = scenario.run
+    check_memory(run_bytes(scenario), "the run",
+                 f"crowd.groups = {scenario.crowd.groups}, run.duration = {run.duration:g}, "
+                 f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples")
+
+
+def check_count(count: float, limit: int, what: str, setting: str) -> int:
+    """Refuse a count (frames, points) over ``limit``; returns it as an int.
+
+    Raises:
+        LimitError: ``count`` exceeds ``limit`` (or is not finite).
+    """
+    if not math.isfinite(count) or count > limit:
+        shown = f"{count:.4g}" if math.isfinite(count) else str(count)
+        raise LimitError(f"{what}: {setting} gives {shown}, more than the limit of {limit}")
+    return int(count)
