@@ -17,6 +17,9 @@ def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
     Returns:
         The :class:`~mjbridge.result.Result` (the same type from every engine).
     """
+    from mjbridge.limits import check_run
+
+    check_run(scenario)  # refuse a run that cannot fit in memory before allocating it
     engine = scenario.run.engine
     if engine in ("analytic", "accurate"):
         from mjbridge.analytic.engine import simulate as run
@@ -27,5 +30,13 @@ def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
             from mjbridge.mujoco.engine import simulate as run
         except ImportError as exc:
             raise MjbridgeError(f"the MuJoCo engine is not available: {exc}") from None
-        return run(scenario, progress=progress)
+        import numpy as np
+
+        try:
+            return run(scenario, progress=progress)
+        except np.linalg.LinAlgError as exc:
+            raise MjbridgeError(
+                f"the mujoco engine cannot simulate this scenario ({exc}): a biped of "
+                f"{scenario.biped_mass:g} m_h and a bridge mode of "
+                f"{scenario.surface.bridge.mass:g} m_h make its equations singular") from None
     raise MjbridgeError(f"unknown engine {engine!r}")

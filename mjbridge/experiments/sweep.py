@@ -4,8 +4,13 @@ A sweep is a list of points, each a JSON-able dict handed to a module-level work
 that returns a JSON-able dict. Each finished point is written at once (atomically: a temporary
 file renamed over the final name) to ``cache_dir/<sweep name>/<key>.json``, where the key hashes
 the point, the worker and the physics sources, so a rerun (or a resumed, killed run) skips
-finished points and a change of the dynamics code recomputes them. One file per point means any
-number of writers can fill the store at once without locks: a file is either absent or complete.
+finished points and a change of the dynamics code recomputes them. A point file is either absent
+or complete, and it is used only if it validates (a JSON object holding this very point and a
+result the sweep's ``check`` accepts); otherwise the point is computed again and the reason is
+recorded in ``SweepStats.invalid``. While a sweep computes a point it holds ``<key>.claim``
+(created with ``O_CREAT | O_EXCL``, holding its process id and host): a second sweep on the same
+store waits for a claimed point instead of computing it too, and takes over a claim whose process
+has ended (same host) or that is older than ``CLAIM_STALE_S`` (another host).
 
 Points run in this process (``jobs=1``), on a local process pool (``jobs > 1``, the default
 backend) or on a Dask cluster (``scheduler="tcp://HOST:PORT"`` for a running scheduler, or
@@ -23,12 +28,17 @@ workers (each point is deterministic: its randomness is its scenario's seed).
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import hashlib
 import json
 import multiprocessing
 import os
-import tempfile
+import signal
+import socket
+import sys
+import threading
+import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -69,25 +79,110 @@ def point_key(worker: Callable, point: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
 
+CLAIM_STALE_S = 24 * 3600.0  # age after which a claim of another host is taken over [s]
+WAIT_POLL_S = 0.5  # how often a sweep looks at points another sweep is computing [s]
+MAX_POINT_FILE = 64 * 2**20  # bytes of one point file read from the store
+
+
 def _write_atomic(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".", suffix=".tmp")
+    from mjbridge.files import write_text
+
+    write_text(path, json.dumps(data))
+
+
+def _read(path: Path) -> tuple[object | None, str | None]:
+    """``(parsed JSON, None)``, ``(None, None)`` if absent, ``(None, why)`` if unreadable."""
     try:
+        if path.stat().st_size > MAX_POINT_FILE:
+            return None, f"{path.name} is larger than {MAX_POINT_FILE} bytes"
+        return json.loads(path.read_bytes().decode("utf-8")), None
+    except FileNotFoundError:
+        return None, None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+        return None, f"{path.name} is not readable JSON ({type(exc).__name__})"
+
+
+def stored_result(path: Path, point: dict, check: Callable[[dict], str | None] | None = None
+                  ) -> tuple[dict | None, str | None]:
+    """The stored result of ``point`` at ``path`` if it validates.
+
+    Returns:
+        ``(result, None)``; ``(None, None)`` if there is no file; ``(None, why)`` if the file
+        does not validate (not JSON, not an object, another point, no result object, or a result
+        ``check`` refuses).
+    """
+    data, why = _read(path)
+    if data is None:
+        return None, why
+    if not isinstance(data, dict):
+        return None, f"{path.name} holds a JSON {type(data).__name__}, not an object"
+    if data.get("point") != point:
+        return None, f"{path.name} holds another point"
+    result = data.get("result")
+    if not isinstance(result, dict):
+        return None, f"{path.name}: result is {type(result).__name__}, not an object"
+    if check is not None:
+        problem = check(result)
+        if problem:
+            return None, f"{path.name}: {problem}"
+    return result, None
+
+
+def stored_failure(path: Path, point: dict) -> str | None:
+    """The error message of a valid failure record of ``point`` at ``path`` (else ``None``)."""
+    data, _ = _read(path)
+    if (isinstance(data, dict) and data.get("point") == point
+            and isinstance(data.get("error"), str)):
+        return data["error"]
+    return None
+
+
+def claim_path(path: Path) -> Path:
+    """The claim file of the point stored at ``path``."""
+    return path.with_name(path.name[: -len(".json")] + ".claim")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _stale(claim: Path) -> bool:
+    try:
+        age = time.time() - claim.stat().st_mtime
+    except FileNotFoundError:
+        return True
+    data, _ = _read(claim)
+    if not (isinstance(data, dict) and isinstance(data.get("pid"), int)
+            and isinstance(data.get("host"), str)):
+        return age > 60.0  # a claim being written, or garbage left behind
+    if data["host"] == socket.gethostname():
+        return data["pid"] == os.getpid() or not _alive(data["pid"])
+    return age > CLAIM_STALE_S
+
+
+def take_claim(path: Path) -> bool:
+    """Claim the point stored at ``path`` for this process; ``False`` if another one holds it."""
+    claim = claim_path(path)
+    claim.parent.mkdir(parents=True, exist_ok=True)
+    for _ in range(2):
+        try:
+            fd = os.open(claim, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            if _stale(claim):
+                claim.unlink(missing_ok=True)
+                continue
+            return False
         with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _read(path: Path) -> dict | None:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None  # missing (or unreadable): compute it
+            json.dump({"pid": os.getpid(), "host": socket.gethostname(), "time": time.time()},
+                      fh)
+        return True
+    return False
 
 
 def error_path(path: Path) -> Path:
@@ -105,6 +200,8 @@ class SweepStats:
         failed: points whose worker raised (now or, kept, on an earlier run).
         resubmitted: submissions repeated because a worker process died.
         errors: ``{point index: error message}`` of the failed points.
+        invalid: ``{point index: why}`` of stored files that did not validate (recomputed).
+        waited: points another sweep on the same store was computing, taken from it.
     """
 
     computed: int = 0
@@ -112,6 +209,8 @@ class SweepStats:
     failed: int = 0
     resubmitted: int = 0
     errors: dict[int, str] = field(default_factory=dict)
+    invalid: dict[int, str] = field(default_factory=dict)
+    waited: int = 0
 
 
 def _describe(exc: BaseException) -> dict:
@@ -142,7 +241,8 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
               jobs: int = 1, cache_dir: str | Path | None = None, progress: bool = False,
               stats: SweepStats | None = None, scheduler: str | None = None,
               retries: int = 2, on_error: str = "raise",
-              retry_failed: bool = False) -> list[dict | None]:
+              retry_failed: bool = False,
+              check: Callable[[dict], str | None] | None = None) -> list[dict | None]:
     """Evaluate ``worker(point)`` for every point, in parallel, with an on-disk store.
 
     Args:
@@ -159,6 +259,8 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
         on_error: ``"raise"`` (after recording the failure) or ``"record"`` (result ``None``,
             the sweep goes on).
         retry_failed: compute points that failed on an earlier run again.
+        check: validates a stored result (``None`` if good, else why not); a stored point it
+            refuses is computed again.
 
     Returns:
         The results, in the order of ``points`` (``None`` for failed points).
@@ -177,16 +279,18 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
     for i, point in enumerate(points):
         if cache_dir is not None:
             paths[i] = Path(cache_dir) / name / f"{point_key(worker, point)}.json"
-            hit = _read(paths[i])
-            if hit is not None and hit.get("point") == point and "result" in hit:
-                results[i] = hit["result"]
+            hit, why = stored_result(paths[i], point, check)
+            if hit is not None:
+                results[i] = hit
                 stats.cached += 1
                 continue
+            if why is not None:
+                stats.invalid[i] = why
             if not retry_failed and on_error == "record":
-                failed = _read(error_path(paths[i]))
-                if failed is not None and failed.get("point") == point:
+                failed = stored_failure(error_path(paths[i]), point)
+                if failed is not None:
                     stats.failed += 1
-                    stats.errors[i] = failed.get("error", "")
+                    stats.errors[i] = failed
                     continue
         todo.append(i)
     bar = None
@@ -195,12 +299,20 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
 
         bar = tqdm(total=len(todo), desc=name, unit="pt", leave=False, disable=None)
 
+    held: set[int] = set()
+
+    def release(i: int) -> None:
+        if i in held:
+            held.discard(i)
+            claim_path(paths[i]).unlink(missing_ok=True)
+
     def finish(i: int, value: dict) -> None:
         results[i] = value
         stats.computed += 1
         if paths[i] is not None:
             _write_atomic(paths[i], {"point": points[i], "result": value})
             error_path(paths[i]).unlink(missing_ok=True)
+            release(i)
         if bar is not None:
             bar.update(1)
 
@@ -210,14 +322,15 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
         stats.errors[i] = record["error"]
         if paths[i] is not None:
             _write_atomic(error_path(paths[i]), {"point": points[i], **record})
+            release(i)
         if bar is not None:
             bar.update(1)
         if on_error == "raise":
             raise exc
 
-    try:
-        if backend == "pool" and (jobs <= 1 or len(todo) <= 1):
-            for i in todo:
+    def compute(indices: list[int]) -> None:
+        if backend == "pool" and (jobs <= 1 or len(indices) <= 1):
+            for i in indices:
                 try:
                     value = worker(points[i])
                 except Exception as exc:  # noqa: BLE001 - every failure of a point is recorded
@@ -225,10 +338,39 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
                     continue
                 finish(i, value)
         elif backend == "pool":
-            _run_pool(worker, points, todo, jobs, retries, finish, fail, stats)
+            _run_pool(worker, points, indices, jobs, retries, finish, fail, stats)
         else:
-            _run_dask(worker, points, todo, backend, arg, retries, finish, fail)
+            _run_dask(worker, points, indices, backend, arg, retries, finish, fail)
+
+    pending, first = todo, True
+    try:
+        while pending:
+            mine, busy = [], []
+            for i in pending:
+                if paths[i] is None:
+                    mine.append(i)
+                    continue
+                if not first:  # another sweep may have finished it meanwhile
+                    hit, _ = stored_result(paths[i], points[i], check)
+                    if hit is not None:
+                        results[i] = hit
+                        stats.waited += 1
+                        if bar is not None:
+                            bar.update(1)
+                        continue
+                if take_claim(paths[i]):
+                    held.add(i)
+                    mine.append(i)
+                else:
+                    busy.append(i)
+            if mine:
+                compute(mine)
+            elif busy:
+                time.sleep(WAIT_POLL_S)
+            pending, first = busy, False
     finally:
+        for i in list(held):
+            release(i)
         if bar is not None:
             bar.close()
     return results
@@ -240,7 +382,8 @@ def _run_pool(worker, points, todo, jobs, retries, finish, fail, stats) -> None:
     tries = dict.fromkeys(todo, 0)
     pending = list(todo)
     while pending:
-        pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=min(jobs, len(pending)), mp_context=ctx,
+                                   initializer=_worker_init, initargs=(os.getpid(),))
         broken = False
         try:
             futures = {pool.submit(worker, points[i]): i for i in pending}
@@ -260,6 +403,11 @@ def _run_pool(worker, points, todo, jobs, retries, finish, fail, stats) -> None:
                         fail(i, exc)
                         continue
                     finish(i, value)
+        except BaseException:
+            # Interrupted (Ctrl-C, SIGTERM) or a point raised: end the workers now rather than
+            # wait for the points they are computing.
+            _end_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
         for i in pending:
@@ -267,6 +415,46 @@ def _run_pool(worker, points, todo, jobs, retries, finish, fail, stats) -> None:
             stats.resubmitted += 1
             if tries[i] > retries:
                 raise SweepError(f"point {i}: its worker process died {tries[i]} times")
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h): signal sent when the parent ends
+
+
+def _worker_init(parent: int) -> None:
+    """Initialiser of a local pool worker: the worker ends when the sweep process ends.
+
+    On Linux the kernel sends SIGKILL to the worker when its parent dies (``PR_SET_PDEATHSIG``);
+    everywhere a daemon thread also checks twice a second that the parent is still the one that
+    started it (a dead parent's children are re-parented), and ends the worker if not.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) != 0:
+                print(f"mjbridge: warning: prctl(PR_SET_PDEATHSIG) failed (errno "
+                      f"{ctypes.get_errno()}); the parent watchdog alone ends this worker",
+                      file=sys.stderr)
+        except (OSError, AttributeError) as exc:
+            print(f"mjbridge: warning: no prctl ({exc}); the parent watchdog alone ends this "
+                  "worker", file=sys.stderr)
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="mjbridge-parent-watchdog").start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os._exit(1)
 
 
 def _run_dask(worker, points, todo, backend, arg, retries, finish, fail) -> None:
@@ -313,16 +501,16 @@ def _run_dask(worker, points, todo, backend, arg, retries, finish, fail) -> None
 
 
 def store_status(name: str, worker: Callable, points: Sequence[dict],
-                 cache_dir: str | Path) -> list[str]:
+                 cache_dir: str | Path,
+                 check: Callable[[dict], str | None] | None = None) -> list[str]:
     """``"done"``, ``"failed"`` or ``"pending"`` for each point, from the store alone."""
     out = []
     for point in points:
         path = Path(cache_dir) / name / f"{point_key(worker, point)}.json"
-        hit = _read(path)
-        if hit is not None and hit.get("point") == point and "result" in hit:
+        hit, _ = stored_result(path, point, check)
+        if hit is not None:
             out.append("done")
             continue
-        failed = _read(error_path(path))
-        out.append("failed" if failed is not None and failed.get("point") == point
-                   else "pending")
+        failed = stored_failure(error_path(path), point)
+        out.append("failed" if failed is not None else "pending")
     return out
