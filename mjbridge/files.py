@@ -159,14 +159,12 @@ def check_folder(folder: str | Path, *, what: str, make_parents: bool = True) ->
     """
     folder = Path(folder) if str(folder) else Path(".")
     probe = folder
-    while not probe.exists():
-        if not make_parents:
-            raise OutputError(f"{what} ({folder}) does not exist")
-        if probe.parent == probe:
-            break
+    while not probe.exists() and probe.parent != probe:
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise OutputError(f"{what} ({folder}) is not a folder: {probe} is a file")
+    if probe != folder and not make_parents:
+        raise OutputError(f"{what} ({folder}) does not exist")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise OutputError(f"{what} ({probe}) is not writable")
     return folder
