@@ -112,7 +112,9 @@ def stored_result(path: Path, point: dict, check: Callable[[dict], str | None] |
         ``check`` refuses).
     """
     data, why = _read(path)
-    if data is None:
+    if data is None and why is None:
+        return None, None if not path.exists() else f"{path.name} holds JSON null"
+    if why is not None:
         return None, why
     if not isinstance(data, dict):
         return None, f"{path.name} holds a JSON {type(data).__name__}, not an object"
