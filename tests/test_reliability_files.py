@@ -324,3 +324,30 @@ def test_internal_error_is_one_line_and_a_traceback_file(monkeypatch, capsys):
     where.unlink()
     with pytest.raises(RuntimeError):
         cli.main(["--debug", "presets"])
+
+
+@pytest.mark.parametrize("after", [0, 3])
+def test_interrupted_video_leaves_no_playable_file(saved, tmp_path, monkeypatch, after):
+    """Ctrl-C while frames are encoded: no partial video at --out, the earlier one kept."""
+    from mjbridge import render
+
+    out = tmp_path / "clip.mp4"
+    render.render_video(saved, out, fps=5, width=64, height=48, end=2.0, progress=False)
+    before = out.read_bytes()
+    real = render.Scene.render
+    count = {"n": 0}
+
+    def interrupted(self, t):
+        count["n"] += 1
+        if count["n"] > after:
+            raise KeyboardInterrupt
+        return real(self, t)
+
+    monkeypatch.setattr(render.Scene, "render", interrupted)
+    assert main(["render", str(saved), "--out", str(out), "--fps", "5", "--width", "64",
+                 "--height", "48", "--no-progress"]) == 130
+    assert out.read_bytes() == before and list(tmp_path.iterdir()) == [out]
+    out.unlink()
+    assert main(["render", str(saved), "--out", str(out), "--fps", "5", "--width", "64",
+                 "--height", "48", "--no-progress"]) == 130
+    assert list(tmp_path.iterdir()) == []
