@@ -35,6 +35,10 @@ STEP_ENDS = ("leg_length", "duration", "forward_position")
 # crowd then outweighs the bridge mode ~600 times, beyond which the coupled equations lose their
 # precision (the MuJoCo engine's mass matrix becomes singular at 1e30).
 MAX_PEDESTRIANS = 1e6
+MAX_SAMPLES = 5e7  # saved samples of one run (memory is checked separately, mjbridge.limits)
+# Integration steps of one run: 1e9 steps of one biped take about an hour on the fast path; a
+# smaller timestep would never finish (1e-308 asks for 4e310 steps).
+MAX_STEPS = 1e9
 
 
 def _shown(value: Any) -> str:
@@ -345,9 +349,13 @@ class RunParams:
                 f"run.timestep {self.timestep:g} is too coarse: a step lasts about 1.7 time "
                 "units and the integrator needs at least ~20 steps per stance (timestep <= 0.1)"
             )
-        if self.duration / self.sample_interval > 5e7:
-            raise ScenarioError("run.sample_interval is too small for run.duration "
-                                "(more than 5e7 samples)")
+        if self.duration / self.sample_interval > MAX_SAMPLES:
+            raise ScenarioError(f"run.sample_interval {self.sample_interval:g} is too small for "
+                                f"run.duration {self.duration:g} (more than {MAX_SAMPLES:g} "
+                                "samples)")
+        if self.duration / self.timestep > MAX_STEPS:
+            raise ScenarioError(f"run.timestep {self.timestep:g} is too small for run.duration "
+                                f"{self.duration:g}: more than {MAX_STEPS:g} integration steps")
 
 
 _SECTIONS = {

@@ -71,6 +71,7 @@ GL_BACKENDS = ("egl", "osmesa")  # tried in this order when MUJOCO_GL is unset
 VIDEO_SUFFIXES = {".mp4": "h264", ".gif": "gif"}
 VIDEO_QP = 20  # H.264 constant quantiser (mediapy's default below 640x480; 28 above)
 MAX_SIZE = 4096  # largest frame side [pixels]
+FPS_RANGE = (0.1, 1000.0)  # frames per second a video may have (what ffmpeg encodes)
 STILL_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")  # PIL writes these
 
 # Look of the scene (lengths in l0 = 1 m).
@@ -331,18 +332,19 @@ def frame_times(replay: Replay, fps: float, start: float | None = None, end: flo
         ResultError: if ``start`` or ``end`` lies outside the run or ``start >= end``.
         RenderError: if ``fps`` or ``time_scale`` is not positive.
     """
-    if not (math.isfinite(fps) and fps > 0):
-        raise RenderError(f"fps must be positive, got {fps:g}")
+    if not (math.isfinite(fps) and FPS_RANGE[0] <= fps <= FPS_RANGE[1]):
+        raise RenderError(f"fps must be from {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g}, got {fps:g}")
     if not (math.isfinite(time_scale) and time_scale > 0):
         raise RenderError(f"time scale must be positive, got {time_scale:g}")
     t0 = replay.start if start is None else replay.check_time(start)
     t1 = replay.end if end is None else replay.check_time(end)
     if t1 <= t0:
         raise ResultError(f"nothing to show from t = {t0:g} to t = {t1:g}")
+    frames = (t1 - t0) * fps / time_scale
+    check_count(frames, MAX_FRAMES, "video frames", f"{t1 - t0:g} time units at fps {fps:g} and "
+                f"time scale {time_scale:g}")
     dt = time_scale / fps
-    count = check_count(max(1.0, math.ceil((t1 - t0) / dt - 1e-6)), MAX_FRAMES,
-                        "video frames", f"{t1 - t0:g} time units at fps {fps:g} and time scale "
-                        f"{time_scale:g}")
+    count = max(1, math.ceil(frames - 1e-6))
     return t0 + dt * np.arange(count)
 
 
@@ -788,11 +790,20 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
     # finished: an interrupted render leaves no playable partial video at ``out``.
     with Scene(res, width, height, camera, exaggerate, shadows) as scene, \
             atomic_path(out) as tmp:
-        with mediapy.VideoWriter(tmp, (height, width), codec=codec, fps=fps,
-                                 **options) as writer:
-            for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
-                          file=sys.stderr):
-                writer.add_image(scene.render(t))
+        try:
+            with mediapy.VideoWriter(tmp, (height, width), codec=codec, fps=fps,
+                                     **options) as writer:
+                for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
+                              file=sys.stderr):
+                    writer.add_image(scene.render(t))
+        except BrokenPipeError:
+            raise RenderError(f"ffmpeg stopped while encoding {out} (fps {fps:g}, "
+                              f"{width}x{height})") from None
+        except RuntimeError as exc:
+            if not str(exc).startswith("Error writing"):
+                raise
+            raise RenderError(f"ffmpeg could not encode {out}: "
+                              f"{' '.join(str(exc).split())[:300]}") from None
     return Video(out, int(times.size), float(fps), float(times[0]),
                  float(times[0] + times.size * time_scale / fps), int(width), int(height),
                  _time.perf_counter() - wall)

@@ -196,6 +196,8 @@ def test_binary_sweep_files_refused(tmp_path, seed, capsys):
      "run.sample_interval"),
     (["--sample-interval", "1e-6"], "sample_interval"),
     (["--duration", "1e300"], "sample_interval"),
+    (["--timestep", "1e-308"], "run.timestep"),
+    (["--timestep", "1e-9", "--duration", "10"], "integration steps"),
 ])
 def test_runs_that_cannot_fit_are_refused_before_allocating(args, setting, capsys, monkeypatch):
     monkeypatch.setenv("MJBRIDGE_MAX_MEMORY", str(2 * 2**30))
@@ -236,13 +238,16 @@ def test_memory_limit_from_the_environment(monkeypatch, capsys):
                      "MJBRIDGE_MAX_MEMORY")
 
 
-@pytest.mark.parametrize("fps,scale", [(1e9, 1.0), (1e6, 1.0), (30.0, 1e-6), (1e300, 1.0)])
-def test_video_frame_count_limited(fps, scale, tmp_path, capsys):
+@pytest.mark.parametrize("fps,scale,named", [
+    (1000.0, 1e-3, str(MAX_FRAMES)), (30.0, 1e-6, str(MAX_FRAMES)), (1000.0, 0.01, str(MAX_FRAMES)),
+    (1e9, 1.0, "fps"), (1e300, 1.0, "fps"), (1e-308, 1.0, "fps"), (30.0, 1e-308, str(MAX_FRAMES)),
+    (30.0, 0.0, "time scale")])
+def test_video_frame_count_limited(fps, scale, named, tmp_path, capsys):
     path = mjbridge.simulate(make_scenario(duration=4.0)).save(tmp_path / "r.npz")
     out = tmp_path / "v.mp4"
     assert_clean(main(["render", str(path), "--out", str(out), "--fps", repr(fps),
                        "--time-scale", repr(scale), "--no-progress"]),
-                 capsys.readouterr().err, str(MAX_FRAMES))
+                 capsys.readouterr().err, named)
     assert not out.exists()
 
 
