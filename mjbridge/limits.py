@@ -111,7 +111,8 @@ def check_run(scenario) -> None:
     run = scenario.run
     check_memory(run_bytes(scenario), "the run",
                  f"crowd.groups = {scenario.crowd.groups}, run.duration = {run.duration:g}, "
-                 f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples")
+                 f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples; "
+                 "a coarser run.sample_interval needs less")
 
 
 def check_count(count: float, limit: int, what: str, setting: str) -> int:

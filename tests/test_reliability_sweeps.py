@@ -172,12 +172,14 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
-def test_killed_sweep_leaves_no_workers(tmp_path, sig):
+@pytest.mark.parametrize("backend,sig", [("--jobs=2", signal.SIGKILL),
+                                         ("--jobs=2", signal.SIGTERM),
+                                         ("--scheduler=local:2", signal.SIGKILL)])
+def test_killed_sweep_leaves_no_workers(tmp_path, backend, sig):
     path = _sweep(tmp_path, duration=2e6, interval=10.0)  # points of minutes each
     proc = subprocess.Popen([sys.executable, "-m", "mjbridge.cli", "sweep", str(path),
-                             "--jobs", "2", "--no-progress"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                             backend, "--no-progress"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         workers: list[int] = []
         deadline = time.time() + 60
@@ -188,12 +190,17 @@ def test_killed_sweep_leaves_no_workers(tmp_path, sig):
                        and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
         assert len(workers) == 2, "the sweep did not start two workers"
         time.sleep(1.0)  # the workers are computing
+        everyone = _children(proc.pid)  # workers, Dask's or multiprocessing's helpers
         proc.send_signal(sig)
         proc.wait(timeout=30)
         deadline = time.time() + 10
         while time.time() < deadline and any(_alive(w) for w in workers):
             time.sleep(0.2)
         assert not any(_alive(w) for w in workers)
+        deadline = time.time() + 10
+        while time.time() < deadline and any(_alive(c) for c in everyone):
+            time.sleep(0.2)
+        assert not [c for c in everyone if _alive(c)]
     finally:
         proc.kill()
         proc.wait()

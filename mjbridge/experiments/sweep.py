@@ -459,6 +459,17 @@ def _watch_parent(parent: int) -> None:
             os._exit(1)
 
 
+def _parent_watch_plugin(parent: int):
+    """A Dask worker plugin running :func:`_worker_init` in every worker (restarted ones too)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class ParentWatch(WorkerPlugin):
+        def setup(self, worker):
+            _worker_init(parent)
+
+    return ParentWatch()
+
+
 def _run_dask(worker, points, todo, backend, arg, retries, finish, fail) -> None:
     """Dask backend: a LocalCluster of ``arg`` workers or the scheduler at address ``arg``.
 
@@ -484,6 +495,9 @@ def _run_dask(worker, points, todo, backend, arg, retries, finish, fail) -> None
                 except OSError as exc:
                     raise SweepError(f"cannot reach the Dask scheduler at {arg}: {exc}") from None
             with client:
+                if backend == "local":  # our LocalCluster's workers end with this process too
+                    client.register_plugin(_parent_watch_plugin(os.getpid()),
+                                           name="mjbridge-parent-watch")
                 # pure=False: one computation per submission (the store deduplicates points).
                 futures = {client.submit(worker, points[i], pure=False, retries=0): i
                            for i in todo}
