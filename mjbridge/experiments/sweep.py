@@ -344,7 +344,10 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
         else:
             _run_dask(worker, points, indices, backend, arg, retries, finish, fail)
 
-    pending, first = todo, True
+    # One process computing in turn claims each point just before computing it, so sweeps on
+    # one store share the points; a pool or cluster claims what it submits.
+    one_by_one = backend == "pool" and jobs <= 1
+    pending = todo
     try:
         while pending:
             mine, busy = [], []
@@ -352,24 +355,27 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
                 if paths[i] is None:
                     mine.append(i)
                     continue
-                if not first:  # another sweep may have finished it meanwhile
-                    hit, _ = stored_result(paths[i], points[i], check)
-                    if hit is not None:
-                        results[i] = hit
-                        stats.waited += 1
-                        if bar is not None:
-                            bar.update(1)
-                        continue
-                if take_claim(paths[i]):
-                    held.add(i)
-                    mine.append(i)
-                else:
+                if not take_claim(paths[i]):
                     busy.append(i)
+                    continue
+                held.add(i)
+                # Another sweep may have stored it since this one looked: take it from there.
+                hit, _ = stored_result(paths[i], points[i], check)
+                if hit is not None:
+                    release(i)
+                    results[i] = hit
+                    stats.waited += 1
+                    if bar is not None:
+                        bar.update(1)
+                elif one_by_one:
+                    compute([i])
+                else:
+                    mine.append(i)
             if mine:
                 compute(mine)
-            elif busy:
-                time.sleep(WAIT_POLL_S)
-            pending, first = busy, False
+            if busy and len(busy) == len(pending):
+                time.sleep(WAIT_POLL_S)  # every point left is being computed elsewhere
+            pending = busy
     finally:
         for i in list(held):
             release(i)
