@@ -234,7 +234,9 @@ class Replay:
 
     def __init__(self, result: Result):
         if result.t.size < 2:
-            raise ResultError("the result has fewer than two samples: nothing to replay")
+            fell = (f" (biped {result.falls[0].biped} fell at t = {result.falls[0].time:.3g})"
+                    if result.falls else "")
+            raise ResultError(f"the result has fewer than two samples{fell}: nothing to replay")
         self.result = result
         p = result.groups
         t = np.asarray(result.t, dtype=float)

@@ -1,8 +1,10 @@
 """The result of a run: sampled trajectories, the footstep table and outcomes; saved as ``.npz``.
 
 Every engine returns a :class:`Result`. Figures, videos and measures are made from it (or from
-its file), never by simulating again. Files hold only plain arrays and JSON text and are read
-with ``allow_pickle=False``.
+its file), never by simulating again. Files hold only plain arrays and JSON text; they are written
+atomically and read with ``allow_pickle=False`` after every member's array header has been
+checked (dtype, shape, size against the memory limit), then validated as a whole: the keys, the
+shapes against each other and against the stored scenario, finite values.
 """
 
 from __future__ import annotations

@@ -292,12 +292,17 @@ def test_bad_output_paths_refused_before_any_work(command, suffix, saved, tmp_pa
         assert_clean(main(args), capsys.readouterr().err, "--out", why)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
-def test_unwritable_folder_refused(tmp_path, capsys):
+def test_unwritable_folder_refused(tmp_path, capsys, monkeypatch):
     locked = tmp_path / "locked"
     locked.mkdir(mode=0o500)
-    assert_clean(main(["simulate", "--duration", "5", "--out", str(locked / "x.npz")]),
-                 capsys.readouterr().err, "not writable")
+    real = os.access
+    # as root every folder is writable to os.access: deny this one explicitly
+    monkeypatch.setattr("mjbridge.files.os.access",
+                        lambda p, mode: False if Path(p) == locked else real(p, mode))
+    for args in (["simulate", "--duration", "5"], ["plot", str(tmp_path / "r.npz")]):
+        suffix = ".npz" if args[0] == "simulate" else ".png"
+        assert_clean(main([*args, "--out", str(locked / f"x{suffix}")]),
+                     capsys.readouterr().err, "not writable")
 
 
 def test_reproduce_report_path_checked(tmp_path, capsys):
