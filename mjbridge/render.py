@@ -57,6 +57,8 @@ import numpy as np
 
 from mjbridge import units
 from mjbridge.errors import MjbridgeError, ResultError
+from mjbridge.files import atomic_open, atomic_path, check_output
+from mjbridge.limits import MAX_FRAMES, check_count
 from mjbridge.result import Result
 
 if TYPE_CHECKING:
@@ -69,6 +71,8 @@ GL_BACKENDS = ("egl", "osmesa")  # tried in this order when MUJOCO_GL is unset
 VIDEO_SUFFIXES = {".mp4": "h264", ".gif": "gif"}
 VIDEO_QP = 20  # H.264 constant quantiser (mediapy's default below 640x480; 28 above)
 MAX_SIZE = 4096  # largest frame side [pixels]
+FPS_RANGE = (0.1, 1000.0)  # frames per second a video may have (what ffmpeg encodes)
+STILL_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")  # PIL writes these
 
 # Look of the scene (lengths in l0 = 1 m).
 FOOTPRINT_HALF = (0.05, 0.11, 0.003)  # half width, half length, half thickness of a footprint
@@ -252,7 +256,9 @@ class Replay:
 
     def __init__(self, result: Result):
         if result.t.size < 2:
-            raise ResultError("the result has fewer than two samples: nothing to replay")
+            fell = (f" (biped {result.falls[0].biped} fell at t = {result.falls[0].time:.3g})"
+                    if result.falls else "")
+            raise ResultError(f"the result has fewer than two samples{fell}: nothing to replay")
         self.result = result
         self.individual = result.arrival_times is not None
         if result.scenario.walkers.enabled and not self.individual:
@@ -405,16 +411,19 @@ def frame_times(replay: Replay, fps: float, start: float | None = None, end: flo
         ResultError: if ``start`` or ``end`` lies outside the run or ``start >= end``.
         RenderError: if ``fps`` or ``time_scale`` is not positive.
     """
-    if not (math.isfinite(fps) and fps > 0):
-        raise RenderError(f"fps must be positive, got {fps:g}")
+    if not (math.isfinite(fps) and FPS_RANGE[0] <= fps <= FPS_RANGE[1]):
+        raise RenderError(f"fps must be from {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g}, got {fps:g}")
     if not (math.isfinite(time_scale) and time_scale > 0):
         raise RenderError(f"time scale must be positive, got {time_scale:g}")
     t0 = replay.start if start is None else replay.check_time(start)
     t1 = replay.end if end is None else replay.check_time(end)
     if t1 <= t0:
         raise ResultError(f"nothing to show from t = {t0:g} to t = {t1:g}")
+    frames = (t1 - t0) * fps / time_scale
+    check_count(frames, MAX_FRAMES, "video frames", f"{t1 - t0:g} time units at fps {fps:g} and "
+                f"time scale {time_scale:g}")
     dt = time_scale / fps
-    count = max(1, math.ceil((t1 - t0) / dt - 1e-6))
+    count = max(1, math.ceil(frames - 1e-6))
     return t0 + dt * np.arange(count)
 
 
@@ -989,21 +998,19 @@ def render_frame(result: Result | str | Path, time: float, out: str | Path | Non
         ResultError: missing or unreadable file, ``time`` outside the run.
         RenderError: bad size, camera, factor or output format.
     """
+    if out is not None:
+        out = check_output(out, STILL_SUFFIXES, "still", make_parents=True,
+                           error=RenderError)
     res = _as_result(result)
     Replay(res).check_time(time)
-    if out is not None:
-        out = Path(out)
-        from PIL import Image
-
-        if out.suffix.lower() not in Image.registered_extensions():
-            raise RenderError(f"cannot write a still as {out.suffix or out.name!r}: use .png")
     image = next(render_frames(res, [time], width=width, height=height, camera=camera,
                                exaggerate=exaggerate, shadows=shadows, members=members))
     if out is not None:
         from PIL import Image
 
-        out.parent.mkdir(parents=True, exist_ok=True)
-        Image.fromarray(image).save(out)
+        with atomic_open(out, "wb") as fh:
+            Image.fromarray(image).save(fh, format=Image.registered_extensions()[
+                out.suffix.lower()])
     return image
 
 
@@ -1047,23 +1054,33 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
     from tqdm import tqdm
 
     wall = _time.perf_counter()
+    out = check_output(out, tuple(VIDEO_SUFFIXES), "video", make_parents=True,
+                           error=RenderError)
+    codec = VIDEO_SUFFIXES[out.suffix.lower()]
     res = _as_result(result)
-    out = Path(out)
-    codec = VIDEO_SUFFIXES.get(out.suffix.lower())
-    if codec is None:
-        raise RenderError(f"cannot write a video as {out.suffix or out.name!r}: use "
-                          f"{' or '.join(VIDEO_SUFFIXES)}")
     if codec == "h264" and (width % 2 or height % 2):
         raise RenderError(f"an .mp4 needs an even width and height, got {width}x{height}")
     times = frame_times(Replay(res), fps, start, end, time_scale)
     mediapy.set_ffmpeg(ffmpeg_exe())
-    out.parent.mkdir(parents=True, exist_ok=True)
     options = {"qp": VIDEO_QP} if codec == "h264" else {}
+    # The video is encoded into a hidden file beside ``out`` and renamed over it once ffmpeg has
+    # finished: an interrupted render leaves no playable partial video at ``out``.
     with Scene(res, width, height, camera, exaggerate, shadows, members) as scene, \
-            mediapy.VideoWriter(out, (height, width), codec=codec, fps=fps, **options) as writer:
-        for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
-                      file=sys.stderr):
-            writer.add_image(scene.render(t))
+            atomic_path(out) as tmp:
+        try:
+            with mediapy.VideoWriter(tmp, (height, width), codec=codec, fps=fps,
+                                     **options) as writer:
+                for t in tqdm(times, desc="rendering", unit="frame", disable=not progress,
+                              file=sys.stderr):
+                    writer.add_image(scene.render(t))
+        except BrokenPipeError:
+            raise RenderError(f"ffmpeg stopped while encoding {out} (fps {fps:g}, "
+                              f"{width}x{height})") from None
+        except RuntimeError as exc:
+            if not str(exc).startswith("Error writing"):
+                raise
+            raise RenderError(f"ffmpeg could not encode {out}: "
+                              f"{' '.join(str(exc).split())[:300]}") from None
     return Video(out, int(times.size), float(fps), float(times[0]),
                  float(times[0] + times.size * time_scale / fps), int(width), int(height),
                  _time.perf_counter() - wall)
@@ -1071,6 +1088,7 @@ def render_video(result: Result | str | Path, out: str | Path, fps: float = 30,
 
 # ---------------------------------------------------------------------------- command line
 def _cmd_render(args) -> int:
+    check_output(args.out, tuple(VIDEO_SUFFIXES), "video")
     video = render_video(args.result, args.out, fps=args.fps, width=args.width,
                          height=args.height, camera=args.camera, exaggerate=args.exaggerate,
                          start=args.start, end=args.end, progress=not args.no_progress,
@@ -1084,6 +1102,7 @@ def _cmd_render(args) -> int:
 
 
 def _cmd_render_frame(args) -> int:
+    check_output(args.out, STILL_SUFFIXES, "still")
     render_frame(args.result, args.time, args.out, width=args.width, height=args.height,
                  camera=args.camera, exaggerate=args.exaggerate, shadows=args.shadows,
                  members=args.members)

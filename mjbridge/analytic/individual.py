@@ -493,8 +493,6 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
 
 
 # --------------------------------------------------------------------------- the crowd
-# Memory the sample arrays may take before a run is refused (raise run.sample_interval).
-MAX_SAMPLE_BYTES = 6 * 2**30
 # Walking lines of individual walkers wrap over this many lanes (a lateral offset does not change
 # the dynamics; it only spreads the crowd for viewing).
 LANES = 16
@@ -635,11 +633,6 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     on_deck = np.clip(duration - arrivals, 0.0, None)
     f_max = model.gait[:, hy.G_TIME]
     capacity = int(np.sum(on_deck / f_max) * 1.1) + 8 * p + 64
-    need = n_samples * ((2 + NB * p) * 8 + p * 40) + capacity * NFOOT * 8
-    if need > MAX_SAMPLE_BYTES:
-        raise ScenarioError(f"the samples of {p} walkers over {duration:g} time units every "
-                            f"{dt:g} would take {need / 2**30:.1f} GiB; raise "
-                            "run.sample_interval")
     samp_t = np.zeros(n_samples)
     samp_y = np.full((n_samples, 2 + NB * p), np.nan)
     samp_foot = np.full((n_samples, p, 2), np.nan)
