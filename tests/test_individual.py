@@ -239,7 +239,7 @@ def test_dense_acceleration_is_the_derivative_of_the_dense_velocity():
 
 
 def test_samples_too_large_are_refused_before_allocating(capsys):
-    """2000 walkers sampled every 0.01 over 1e5 time units: about 4e13 bytes, refused in one line."""
+    """2000 walkers sampled every 0.01 over 1e5 time units (about 4e13 bytes): refused."""
     assert main(["simulate", "--individual", "--pedestrians", "2000", "--duration", "100000",
                  "--sample-interval", "0.01", "--no-progress"]) == 2
     err = capsys.readouterr().err
