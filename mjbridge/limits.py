@@ -118,9 +118,16 @@ def check_run(scenario) -> None:
     """Refuse a scenario whose run would not fit in memory (see :func:`run_bytes`)."""
     run = scenario.run
     check_memory(run_bytes(scenario), "the run",
-                 f"{bipeds(scenario)} simulated bipeds, run.duration = {run.duration:g}, "
+                 f"{_crowd_setting(scenario)}, run.duration = {run.duration:g}, "
                  f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples; "
                  "a coarser run.sample_interval needs less")
+
+
+def _crowd_setting(scenario) -> str:
+    if scenario.walkers.enabled:
+        return (f"{bipeds(scenario)} individual walkers (crowd.pedestrians or the "
+                "walkers.ramp / walkers.arrivals schedule)")
+    return f"crowd.groups = {scenario.crowd.groups}"
 
 
 def check_count(count: float, limit: int, what: str, setting: str) -> int:

@@ -37,8 +37,13 @@ def _set(d: dict, dotted: str, value) -> dict:
 
 
 def _bad_values(default):
+    """Values of a wrong type or out of range for a setting whose default is ``default``."""
     if isinstance(default, str):
         return [5, 1.5, [1], {"a": 1}, None, True]
+    if isinstance(default, bool):
+        return [1, 0.5, "yes", [True], {"a": 1}, None]
+    if isinstance(default, list):  # a list of times
+        return [5, "abc", [math.nan], [math.inf], [-1.0], ["a"], [[1.0]], {"a": 1}, True]
     return [math.inf, -math.inf, math.nan, "abc", [1], {"a": 1}, None, True]
 
 

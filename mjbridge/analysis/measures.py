@@ -244,27 +244,31 @@ def summary(result: Result) -> dict:
     dominant frequency are NaN and its regime is ``fell``.
     """
     if result.t.size == 0:
-        return {"bridge_rms": math.nan, "order_parameter": math.nan,
-                "order_parameter_mean": math.nan, "regime": "fell" if result.falls else "rest",
-                "dominant_frequency": math.nan, "orbit_peaks": [],
-                "step_width": step_width_stats(result),
-                "fallen": [f.to_dict() for f in result.falls], "end_time": result.end_time,
-                "footsteps": int(result.footsteps.shape[0])}
-    r = order_parameter(result)
-    out = {
-        "bridge_rms": steady_rms(result),
-        "order_parameter": float(r[-1]) if r.size else math.nan,
-        "order_parameter_mean": (float(r[_window(result, STEADY_WINDOW)].mean())
-                                 if r.size else math.nan),
-        "regime": classify_regime(result),
-        "dominant_frequency": dominant_frequency(result),
-        "orbit_peaks": orbit_peaks(result).tolist(),
+        out = {"bridge_rms": math.nan, "order_parameter": math.nan,
+               "order_parameter_mean": math.nan, "regime": "fell" if result.falls else "rest",
+               "dominant_frequency": math.nan, "orbit_peaks": []}
+    else:
+        r = order_parameter(result)
+        out = {
+            "bridge_rms": steady_rms(result),
+            "order_parameter": float(r[-1]) if r.size else math.nan,
+            "order_parameter_mean": (float(r[_window(result, STEADY_WINDOW)].mean())
+                                     if r.size else math.nan),
+            "regime": classify_regime(result),
+            "dominant_frequency": dominant_frequency(result),
+            "orbit_peaks": orbit_peaks(result).tolist(),
+        }
+    out.update({
         "step_width": step_width_stats(result),
         "fallen": [f.to_dict() for f in result.falls],
         "end_time": result.end_time,
         "footsteps": int(result.footsteps.shape[0]),
-    }
+    })
     size = crowd_size(result)
-    out["pedestrians_final"] = float(size[-1]) if size.size else math.nan
+    if size.size:
+        out["pedestrians_final"] = float(size[-1])
+    else:  # no samples: a P-group crowd is its N throughout; individual walkers unknown
+        out["pedestrians_final"] = (math.nan if result.scenario.walkers.enabled
+                                    else float(result.scenario.crowd.pedestrians))
     out.update(onset(result))
     return out
