@@ -85,12 +85,16 @@ TRACK_ELEVATION = -18.0  # degrees (negative: looking down)
 TRACK_HEIGHT = 0.55  # height of the point the track camera looks at [l0]
 TRACK_MIN_DISTANCE = 4.0  # track camera distance: at least this [l0]
 TRACK_DISTANCE_PER_WIDTH = 1.25  # and this times the crowd's width plus 2 l0
-FIGURES_AZIMUTH = 25.0  # camera framing many figures: degrees from +x towards +y
-FIGURES_ELEVATION = -30.0  # degrees
-FIGURES_DISTANCE_PER_LENGTH = 0.9  # distance per length of the crowd plus 2 l0
+FIGURES_AZIMUTH = 20.0  # camera framing many figures: degrees from +x towards +y
+FIGURES_ELEVATION = -35.0  # degrees
+FIGURES_FIT = 1.1  # camera distance over the one at which the crowd's length fills the width
 FIGURE_RADIUS = 0.12  # drawn body of a walker or group member (a ball) [l0]
 FIGURE_LEG_RADIUS = 0.025  # its stance and swing legs [l0]
-FIGURE_QUALITY = (10, 6)  # slices and stacks of drawn balls and capsules with many figures
+# Slices and stacks of balls and capsules when figures are drawn: fewer (6, 4) above
+# MANY_FIGURES, where a ball is a few pixels across and triangles are most of a frame's cost.
+FIGURE_QUALITY = (12, 8)
+MANY_FIGURES = 200
+MANY_FIGURES_QUALITY = (6, 4)
 ROW_SPACING = 1.2  # along the deck between figures of one lane drawn side by side [l0]
 MIN_CIRCUIT = 30.0  # shortest circuit individual walkers are drawn on [l0]
 FALL_SHOWN = 3.0  # a fallen walker is drawn dropping and lying this long [time units]
@@ -471,7 +475,7 @@ class Scene:
     drawn walker by walker, on the walking lines it was simulated on; walkers who came on
     together in one lane are drawn in rows ``ROW_SPACING`` apart, and the walkers' distance
     along the deck is drawn on a circuit (it is wrapped into ``[0, circuit)``, ``circuit`` long
-    enough for a row per ``LANES`` walkers every ``2 ROW_SPACING``), where the camera frames
+    enough for a row of ``LANES`` walkers every ``ROW_SPACING``), where the camera frames
     them all. Either way each figure is a ball, its stance leg and its swing leg (no footprints).
 
     Args:
@@ -547,7 +551,7 @@ class Scene:
                 rank[k] = seen.get(key, 0)
                 seen[key] = int(rank[k]) + 1
             self._fig_dy = -ROW_SPACING * rank
-            self.circuit = max(MIN_CIRCUIT, 2.0 * ROW_SPACING * math.ceil(p / LANES))
+            self.circuit = max(MIN_CIRCUIT, ROW_SPACING * math.ceil(p / LANES))
             self._fig_colour = self.colours
         else:
             n = max(p, round(float(r.scenario.crowd.pedestrians)))
@@ -558,6 +562,9 @@ class Scene:
             self.circuit = None
             self._fig_colour = self.colours[i % p]
         self._fig_lines = r.line_x[self._fig_biped] + self._fig_dx
+        base = np.asarray(self._fig_colour, dtype=np.float32)
+        self._fig_rgba = (base, np.array([_shade(c, 0.55) for c in base]),
+                          np.array([_shade(c, 1.6, 0.85) for c in base]))
 
     def figures(self, pose: Pose) -> Figures:
         """The figures drawn at ``pose`` (see :class:`Figures`)."""
@@ -602,7 +609,9 @@ class Scene:
         if r.scenario.surface.kind != "ground":
             self._add_rails(spec, half_w, y0, y1, deck.rgba)
         model = spec.compile()
-        model.vis.quality.numslices, model.vis.quality.numstacks = FIGURE_QUALITY
+        many = self._fig_biped.size > MANY_FIGURES
+        quality = MANY_FIGURES_QUALITY if many else FIGURE_QUALITY
+        model.vis.quality.numslices, model.vis.quality.numstacks = quality
         model.vis.map.znear = Z_NEAR / model.stat.extent
         model.vis.map.zfar = Z_FAR / model.stat.extent
         return model
@@ -620,21 +629,29 @@ class Scene:
         gt = mujoco.mjtGeom
         scn = self.renderer.scene
         fig = self.figures(pose)
-        colours = self._fig_colour[pose.shown[self._fig_biped]]
+        shown = pose.shown[self._fig_biped]
+        ball_c, leg_c, swing_c = (c[shown] for c in self._fig_rgba)
         ball = np.array([FIGURE_RADIUS, 0.0, 0.0])
         eye = np.eye(3).ravel()
+        init, connect = mujoco.mjv_initGeom, mujoco.mjv_connector
+        sphere, capsule, decor = gt.mjGEOM_SPHERE, gt.mjGEOM_CAPSULE, mujoco.mjtCatBit.mjCAT_DECOR
+        swing_r = 0.6 * FIGURE_LEG_RADIUS
+        geoms = scn.geoms
+        n = scn.ngeom
         for k in range(fig.biped.size):
-            if scn.ngeom + 3 > scn.maxgeom:
+            if n + 3 > scn.maxgeom:
                 break
-            c = colours[k]
-            self._add_geom(gt.mjGEOM_SPHERE, ball, fig.body[k], c, eye)
-            self._add_geom(gt.mjGEOM_CAPSULE, ball, fig.body[k], _shade(c, 0.55), eye)
-            mujoco.mjv_connector(scn.geoms[scn.ngeom - 1], gt.mjGEOM_CAPSULE,
-                                 FIGURE_LEG_RADIUS, fig.foot[k], fig.body[k])
+            init(geoms[n], sphere, ball, fig.body[k], eye, ball_c[k])
+            init(geoms[n + 1], capsule, ball, fig.body[k], eye, leg_c[k])
+            connect(geoms[n + 1], capsule, FIGURE_LEG_RADIUS, fig.foot[k], fig.body[k])
+            n += 2
             if fig.planned[k]:
-                self._add_geom(gt.mjGEOM_CAPSULE, ball, fig.body[k], _shade(c, 1.6, 0.85), eye)
-                mujoco.mjv_connector(scn.geoms[scn.ngeom - 1], gt.mjGEOM_CAPSULE,
-                                     0.6 * FIGURE_LEG_RADIUS, fig.body[k], fig.next_foot[k])
+                init(geoms[n], capsule, ball, fig.body[k], eye, swing_c[k])
+                connect(geoms[n], capsule, swing_r, fig.body[k], fig.next_foot[k])
+                n += 1
+        for i in range(scn.ngeom, n):
+            geoms[i].category = decor
+        scn.ngeom = n
 
     def _add_sky(self, spec) -> None:
         mujoco = self.mujoco
@@ -802,7 +819,10 @@ class Scene:
             y1 = float(np.nanmax(y))
         length = y1 - y0 + 2.0
         cam.lookat[:] = [float(lines.mean()), 0.5 * (y0 + y1), TRACK_HEIGHT]
-        cam.distance = max(TRACK_MIN_DISTANCE, FIGURES_DISTANCE_PER_LENGTH * length,
+        # The crowd's length across the frame's width: half of it over tan(horizontal fov / 2).
+        tan_half = math.tan(math.radians(0.5 * float(self.model.vis.global_.fovy)))
+        fit = 0.5 * length / (tan_half * self.width / self.height)
+        cam.distance = max(TRACK_MIN_DISTANCE, FIGURES_FIT * fit,
                            TRACK_DISTANCE_PER_WIDTH * width)
         cam.azimuth = FIGURES_AZIMUTH
         cam.elevation = FIGURES_ELEVATION
