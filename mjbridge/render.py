@@ -85,10 +85,10 @@ TRACK_ELEVATION = -18.0  # degrees (negative: looking down)
 TRACK_HEIGHT = 0.55  # height of the point the track camera looks at [l0]
 TRACK_MIN_DISTANCE = 4.0  # track camera distance: at least this [l0]
 TRACK_DISTANCE_PER_WIDTH = 1.25  # and this times the crowd's width plus 2 l0
-FIGURES_AZIMUTH = 20.0  # camera framing many figures: degrees from +x towards +y
-FIGURES_ELEVATION = -35.0  # degrees
-FIGURES_FIT = 1.1  # camera distance over the one at which the crowd's length fills the width
-FIGURE_RADIUS = 0.12  # drawn body of a walker or group member (a ball) [l0]
+FIGURES_AZIMUTH = 6.0  # camera framing many figures: degrees from +x towards +y
+FIGURES_ELEVATION = -50.0  # degrees
+FIGURES_FIT = 1.3  # camera distance over the one at which the crowd fills the frame
+FIGURE_RADIUS = 0.16  # drawn body of a walker or group member (a ball) [l0]
 FIGURE_LEG_RADIUS = 0.025  # its stance and swing legs [l0]
 # Slices and stacks of balls and capsules when figures are drawn: fewer (6, 4) above
 # MANY_FIGURES, where a ball is a few pixels across and triangles are most of a frame's cost.
@@ -819,11 +819,11 @@ class Scene:
             y1 = float(np.nanmax(y))
         length = y1 - y0 + 2.0
         cam.lookat[:] = [float(lines.mean()), 0.5 * (y0 + y1), TRACK_HEIGHT]
-        # The crowd's length across the frame's width: half of it over tan(horizontal fov / 2).
+        # The crowd's length across the frame's width, its width across the frame's height:
+        # half of each over tan(half the field of view that way).
         tan_half = math.tan(math.radians(0.5 * float(self.model.vis.global_.fovy)))
-        fit = 0.5 * length / (tan_half * self.width / self.height)
-        cam.distance = max(TRACK_MIN_DISTANCE, FIGURES_FIT * fit,
-                           TRACK_DISTANCE_PER_WIDTH * width)
+        fit = max(0.5 * length / (tan_half * self.width / self.height), 0.5 * width / tan_half)
+        cam.distance = max(TRACK_MIN_DISTANCE, FIGURES_FIT * fit)
         cam.azimuth = FIGURES_AZIMUTH
         cam.elevation = FIGURES_ELEVATION
         return cam
