@@ -18,7 +18,13 @@ What a frame shows:
   a rigid body with hip width (``pelvis``) is drawn whole, upright, its centre of mass at the
   saved one (the trunk's tilt, a few hundredths of a radian, is not saved), the stance leg from
   the stance-side hip (the side from the stance foot's place) and the swing leg from the other;
-* a camera that follows the crowd forward (``track``, the default) or one of the scene's cameras;
+* a crowd of individual walkers (a result with ``arrival_times``), and with ``members`` a P-group
+  crowd's N members, as figures instead (see :class:`Scene`): each a ball with its stance and
+  swing legs, drawn as decoration geoms on the scene without bipeds, so that thousands stay
+  cheap; walkers appear at their arrival and go at their departure, and a fallen walker drops
+  (see :class:`Replay`) and is gone ``FALL_SHOWN`` after its fall;
+* a camera that follows the crowd forward (``track``, the default; with figures it frames them
+  all from above one side) or one of the scene's cameras;
 * a text overlay with the time, N and the surface displacement.
 
 Exaggeration keeps every biped's motion relative to the deck true and magnifies only the surface
