@@ -229,3 +229,24 @@ def test_individual_result_without_records_is_one_line(ramp_run, tmp_path, capsy
     assert main(["render-frame", str(path), "--time", "1", "--out", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no arrival records" in err
+
+
+def test_two_thousand_walkers_are_each_drawn_apart():
+    """2000 walkers who all came at t = 0: every one drawn, on the circuit, none on another.
+
+    Neighbours in a lane are ROW_SPACING = 1.2 l0 apart less the spread of their positions
+    along the deck at arrival (their gait phases: 0.54 l0 here), neighbours across lanes 0.8 l0
+    less their lateral sway (~0.1 l0), so the nearest is at least ~0.65 l0; the bound is 0.5."""
+    sc = Scenario().with_updates({"walkers.individual": True, "crowd.pedestrians": 2000,
+                                  "run.duration": 2.0, "run.sample_interval": 0.1})
+    result = mjbridge.simulate(sc)
+    assert not result.falls
+    with Scene(result, W, H) as scene:
+        scene.render(1.0)
+        balls = _drawn_balls(scene)
+        assert balls.shape[0] == 2000
+        assert scene.circuit == pytest.approx(ROW_SPACING * 2000 / LANES)
+        assert np.all((balls[:, 1] >= 0.0) & (balls[:, 1] < scene.circuit))
+        xy = balls[:, :2].astype(float)
+        nearest = [np.sort(np.linalg.norm(xy - q, axis=1))[1] for q in xy]
+        assert min(nearest) > 0.5
