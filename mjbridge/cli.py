@@ -155,13 +155,13 @@ def _cmd_simulate(args) -> int:
     from mjbridge.analysis.measures import summary
     from mjbridge.engines import simulate
     from mjbridge.files import check_output
-    from mjbridge.limits import check_run
+    from mjbridge.limits import bipeds, check_run
 
     if args.out is not None:
         check_output(args.out, (".npz",), "result")
     scenario = scenario_from_args(args)
     check_run(scenario)
-    long_run = (scenario.run.duration * scenario.crowd.groups >= 4000
+    long_run = (scenario.run.duration * bipeds(scenario) >= 4000
                 or scenario.run.engine != "analytic")
     start = time.perf_counter()
     result = simulate(scenario, progress=long_run and not args.no_progress)
@@ -198,8 +198,10 @@ def _cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(_json_safe(report)))
         return 0
-    print(f"{report['engine']} engine, {scenario.surface.kind}: N = {scenario.crowd.pedestrians:g} "
-          f"pedestrians in P = {scenario.crowd.groups} groups, "
+    crowd = (f"{result.groups} individual walkers" if scenario.walkers.enabled
+             else f"N = {scenario.crowd.pedestrians:g} pedestrians in "
+                  f"P = {scenario.crowd.groups} groups")
+    print(f"{report['engine']} engine, {scenario.surface.kind}: {crowd}, "
           f"f = {scenario.biped.step_frequency:g}, "
           f"v = {scenario.biped.speed:g}, seed {scenario.crowd.seed}")
     print(f"simulated {result.end_time:g} of {scenario.run.duration:g} time units in {wall:.2f} s "
