@@ -81,7 +81,7 @@ def test_bad_arrival_record_is_refused(ramp_run, tmp_path):
 
     bad = dataclasses.replace(result, arrival_times=result.arrival_times[:5])
     path = bad.save(tmp_path / "bad.npz")
-    with pytest.raises(ResultError, match="arrival_times must be 70 floats"):
+    with pytest.raises(ResultError, match=r"arrival_times has shape \(5,\), expected \(70,\)"):
         Result.load(path)
 
 
@@ -228,7 +228,7 @@ def test_individual_result_without_records_is_one_line(ramp_run, tmp_path, capsy
     path = old.save(tmp_path / "old.npz")
     assert main(["render-frame", str(path), "--time", "1", "--out", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "no arrival records" in err
+    assert err.count("\n") == 1 and "without arrival_times" in err
 
 
 def test_two_thousand_walkers_are_each_drawn_apart():
