@@ -545,6 +545,42 @@ def _grid(t: float, h: float) -> float:
     return math.ceil(t / h - 1e-9) * h
 
 
+def arrival_state(model: CrowdModel, template: CrowdState, k: int, t: float,
+                  bridge_x: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+    """Walker ``k``'s state as it steps onto the deck at ``t``, the deck displaced by ``bridge_x``.
+
+    It arrives at its drawn phase (``template``, times from its arrival) on its walking line,
+    from solid ground: at rest laterally in the earth frame, above its foot (its leg vertical in
+    the lateral plane, so its arrival adds neither lateral force nor inertia to the deck then).
+
+    Returns:
+        ``(body, foot, plan, armed, t_hs)``: (6,) position and velocity, (2,) stance foot
+        (surface frame), (3,) plan, armed flag and last heel-strike time.
+    """
+    bk = 2 + NB * k
+    body = template.y[bk:bk + NB].copy()
+    body[0] = model.line_x[k] + bridge_x  # above its foot, wherever the deck is
+    body[3] = 0.0
+    return (body, template.foot[k].copy(), template.plan[k].copy(), int(template.armed[k]),
+            float(template.t_hs[k]) + t)
+
+
+def check_individual(scenario: Scenario) -> None:
+    """Refuse a scenario that individual walkers cannot run (any engine).
+
+    Raises:
+        ScenarioError: samples off the time grid, or the treadmill.
+    """
+    h = scenario.run.timestep
+    dt = scenario.run.sample_interval
+    if abs(dt / h - round(dt / h)) > 1e-6:
+        raise ScenarioError(f"individual walkers are sampled on the time grid: run.sample_interval "
+                            f"({dt:g}) must be a whole multiple of run.timestep ({h:g})")
+    if scenario.surface.kind == "treadmill":
+        raise ScenarioError("individual walkers run on the bridge or on rigid ground, not on "
+                            "the treadmill")
+
+
 class _Deck:
     """The walkers on the deck, compact (capacity P), and the bookkeeping of who is where."""
 
@@ -565,22 +601,11 @@ class _Deck:
         self.gait = np.zeros((p, hy.NGAIT))
 
     def add(self, k: int, t: float) -> None:
-        """Walker ``k`` steps onto the deck at ``t`` at its drawn phase, on its walking line.
-
-        It comes from solid ground: at rest laterally in the earth frame, above its foot (its
-        leg vertical in the lateral plane, so its arrival adds neither force nor inertia to the
-        deck at that instant).
-        """
+        """Walker ``k`` steps onto the deck at ``t`` (:func:`arrival_state`)."""
         i = self.n
-        b, bk = 2 + NB * i, 2 + NB * k
-        tp = self.template
-        self.y[b:b + NB] = tp.y[bk:bk + NB]
-        self.y[b] = self.model.line_x[k] + self.y[0]  # above its foot, wherever the deck is
-        self.y[b + 3] = 0.0
-        self.foot[i] = tp.foot[k]
-        self.plan[i] = tp.plan[k]
-        self.armed[i] = tp.armed[k]
-        self.t_hs[i] = tp.t_hs[k] + t
+        b = 2 + NB * i
+        (self.y[b:b + NB], self.foot[i], self.plan[i], self.armed[i],
+         self.t_hs[i]) = arrival_state(self.model, self.template, k, t, float(self.y[0]))
         self.ids[i] = k
         self.mass[i] = self.model.mass[k]
         self.line_x[i] = self.model.line_x[k]
@@ -620,12 +645,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     h = scenario.run.timestep
     duration = scenario.run.duration
     dt = scenario.run.sample_interval
-    if abs(dt / h - round(dt / h)) > 1e-6:
-        raise ScenarioError(f"individual walkers are sampled on the time grid: run.sample_interval "
-                            f"({dt:g}) must be a whole multiple of run.timestep ({h:g})")
-    if scenario.surface.kind == "treadmill":
-        raise ScenarioError("individual walkers run on the bridge or on rigid ground, not on "
-                            "the treadmill")
+    check_individual(scenario)
     rng = scenario.rng()
     if model is None:
         model, arrivals = draw_walkers(scenario, rng)
