@@ -18,13 +18,16 @@ def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
         The :class:`~mjbridge.result.Result` (the same type from every engine).
     """
     engine = scenario.run.engine
-    if engine in ("analytic", "accurate") or scenario.walkers.enabled:
+    if engine in ("analytic", "accurate"):
         from mjbridge.analytic.engine import simulate as run
 
         return run(scenario, progress=progress)
     if engine == "mujoco":
         try:
-            from mjbridge.mujoco.engine import simulate as run
+            if scenario.walkers.enabled:  # individual walkers, arriving and leaving
+                from mjbridge.mujoco.individual import simulate_individual as run
+            else:
+                from mjbridge.mujoco.engine import simulate as run
         except ImportError as exc:
             raise MjbridgeError(f"the MuJoCo engine is not available: {exc}") from None
         return run(scenario, progress=progress)

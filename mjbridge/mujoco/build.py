@@ -166,6 +166,11 @@ def _id(model: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
     return int(i)
 
 
+def _ids(model: mujoco.MjModel, obj: mujoco.mjtObj, names: list[str]) -> np.ndarray:
+    """(len(names),) int64 ids (an empty crowd gives an empty index array)."""
+    return np.array([_id(model, obj, name) for name in names], dtype=np.int64)
+
+
 def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
     """Compile ``scenario``'s crowd and collect its indices.
 
@@ -178,15 +183,14 @@ def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
     body = _bodies.get(scenario.run.body)
     p = crowd.groups
     o = mujoco.mjtObj
-    hip = np.array([_id(model, o.mjOBJ_SITE, f"{prefix(j)}{body.hip}") for j in range(p)])
-    reach = np.array([_id(model, o.mjOBJ_SITE, f"{prefix(j)}{body.reach or body.hip}")
-                      for j in range(p)])
-    foot = np.array([_id(model, o.mjOBJ_SITE, f"{prefix(j)}foot") for j in range(p)])
-    leg = np.array([_id(model, o.mjOBJ_TENDON, f"{prefix(j)}leg") for j in range(p)])
-    eq = np.array([_id(model, o.mjOBJ_EQUALITY, f"{prefix(j)}leg_length") for j in range(p)])
-    root = np.array([_id(model, o.mjOBJ_BODY, f"{prefix(j)}{body.root}") for j in range(p)])
-    joints = np.array([[_id(model, o.mjOBJ_JOINT, f"{prefix(j)}{a}") for a in BIPED_SLIDES]
-                       for j in range(p)])
+    hip = _ids(model, o.mjOBJ_SITE, [f"{prefix(j)}{body.hip}" for j in range(p)])
+    reach = _ids(model, o.mjOBJ_SITE, [f"{prefix(j)}{body.reach or body.hip}" for j in range(p)])
+    foot = _ids(model, o.mjOBJ_SITE, [f"{prefix(j)}foot" for j in range(p)])
+    leg = _ids(model, o.mjOBJ_TENDON, [f"{prefix(j)}leg" for j in range(p)])
+    eq = _ids(model, o.mjOBJ_EQUALITY, [f"{prefix(j)}leg_length" for j in range(p)])
+    root = _ids(model, o.mjOBJ_BODY, [f"{prefix(j)}{body.root}" for j in range(p)])
+    joints = _ids(model, o.mjOBJ_JOINT, [f"{prefix(j)}{a}" for j in range(p)
+                                         for a in BIPED_SLIDES]).reshape(p, len(BIPED_SLIDES))
     for j in range(p):
         for k, jid in enumerate(joints[j]):
             axis = np.zeros(3)

@@ -1,0 +1,279 @@
+"""Individual walkers on the MuJoCo engine: arrivals, departures and falls by rebuilding the crowd.
+
+The walkers are those of the analytic engine (:func:`mjbridge.analytic.individual.draw_walkers`:
+each its own mass, step frequency, speed and nominal gait; the same seeded draws, so both engines
+run the same people), and each arrives at the analytic engine's arrival state
+(:func:`~mjbridge.analytic.individual.arrival_state`) at the same grid time.
+
+**Rebuild, not parking.** The compiled MuJoCo model holds exactly the walkers on the deck: it is
+built with :class:`mujoco.MjSpec` (:mod:`mjbridge.mujoco.build`, one biped per walker with its
+own mass) from the deck's sub-model. At each arrival, departure or fall the run stops there, the
+state is read out in the analytic layout (:meth:`.engine.Crowd.snapshot`), the walker is added or
+dropped, and the new deck's model is compiled and loaded (:meth:`.engine.Crowd.load`); the run
+goes on on the compiled loop. Parking every walker in one model from the start (their leg
+equalities inactive until they arrive) was measured against it
+(``benchmarks/mujoco_individual.py``): a parked biped costs MuJoCo's RK4 as much as an active
+one, while a rebuild costs a compilation (milliseconds for tens of walkers) once per arrival,
+so a ramp of 2 every 20 time units spends a few per cent of its time rebuilding and parking
+would cost up to twice the steps; parking would also need every guard, projection and sample to
+skip the parked walkers (a second set of masks through the compiled scanner).
+
+The state carried across a rebuild is the snapshot's: bodies' centres of mass and velocities
+(the legs' residual length rates projected out, as at every event), stance feet, plans, armed
+flags, last heel strikes and extra leg work; each leg is then held at its length at the rebuild.
+
+**Meaning, as the analytic engine's.** A departure (``walkers.departures``) takes the walker on
+the deck longest off at its grid time; a walker that falls is recorded (walker, time, reason) and
+leaves the deck at its fall time, located exactly (the analytic engine drops it at the end of
+that grid step, h later at most); the run goes on, with nobody on the deck if all have left
+(a crowd of no bipeds: the bridge alone). The result has the analytic engine's layout (samples
+of every walker, NaN while off the deck; footsteps by walker number; ``arrival_times``,
+``departure_times``; ``stats["departed"]``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from mjbridge.analytic import fast
+from mjbridge.analytic import hybrid as hy
+from mjbridge.analytic.engine import Recorder
+from mjbridge.analytic.individual import (
+    MAX_SAMPLE_BYTES,
+    arrival_state,
+    check_individual,
+    draw_walkers,
+)
+from mjbridge.analytic.setup import CrowdModel, CrowdState, initial_state
+from mjbridge.errors import ScenarioError
+from mjbridge.mujoco import engine as eng
+from mjbridge.params import Scenario
+from mjbridge.result import Fall, Result
+
+NB = hy.NB
+
+
+def _grid(t: float, h: float) -> float:
+    """The first grid time at or after ``t`` (the analytic engine's arrival and departure times)."""
+    return math.ceil(t / h - 1e-9) * h
+
+
+def sub_model(model: CrowdModel, ids: list[int]) -> CrowdModel:
+    """The walkers ``ids`` of ``model``, in that order."""
+    return CrowdModel(mass=model.mass[ids].copy(), line_x=model.line_x[ids].copy(),
+                      gait=model.gait[ids].copy(), surf=model.surf, ctrl=model.ctrl,
+                      gaits=[model.gaits[i] for i in ids])
+
+
+def _empty_state(t: float, bridge: np.ndarray) -> CrowdState:
+    return CrowdState(t, bridge.copy(), np.zeros((0, 2)), np.zeros((0, 3)),
+                      np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2)), None)
+
+
+class _Samples:
+    """The run's samples and footsteps in the whole crowd's layout (NaN off the deck)."""
+
+    def __init__(self, scenario: Scenario, p: int):
+        dt = scenario.run.sample_interval
+        duration = scenario.run.duration
+        n = int(math.floor(duration / dt + 1e-9)) + 1
+        need = n * ((2 + NB * p) * 8 + p * 40)
+        if need > MAX_SAMPLE_BYTES:
+            raise ScenarioError(f"the samples of {p} walkers over {duration:g} time units every "
+                                f"{dt:g} would take {need / 2**30:.1f} GiB; raise "
+                                "run.sample_interval")
+        self.dt = dt
+        self.k = 0
+        self.t = np.zeros(n)
+        self.y = np.full((n, 2 + NB * p), np.nan)
+        self.foot = np.full((n, p, 2), np.nan)
+        self.plan = np.full((n, p, 2), np.nan)
+        self.armed = np.zeros((n, p), dtype=np.int64)
+        self.steps: list[np.ndarray] = []
+
+    def first_from(self, t: float) -> int:
+        """Index of the first sample at or after ``t``."""
+        return min(math.ceil(t / self.dt - 1e-9), self.t.shape[0])
+
+    def take(self, rec: Recorder, ids: np.ndarray, k0: int) -> None:
+        """Copy a deck's samples ``k0 ..`` and footsteps, its bipeds being walkers ``ids``."""
+        k1 = int(rec.ctr[fast.CT_SAMPLE])
+        for k in range(k0, k1):
+            self.t[k] = rec.t[k]
+            self.y[k, :2] = rec.y[k, :2]
+            cols = (2 + NB * ids[:, None] + np.arange(NB)).ravel()
+            self.y[k, cols] = rec.y[k, 2:]
+            self.foot[k, ids] = rec.foot[k]
+            self.plan[k, ids] = rec.plan[k]
+            self.armed[k, ids] = rec.armed[k]
+        self.k = max(self.k, k1)
+        steps = rec.steps[:int(rec.ctr[fast.CT_STEPS])].copy()
+        steps[:, hy.F_BIPED] = ids[steps[:, hy.F_BIPED].astype(np.int64)]
+        self.steps.append(steps)
+
+
+def simulate_individual(scenario: Scenario, *, progress: bool = False,
+                        model: CrowdModel | None = None, state: CrowdState | None = None,
+                        arrivals: np.ndarray | None = None) -> Result:
+    """Run a crowd of individual walkers (``scenario.walkers``) on the MuJoCo engine.
+
+    Args:
+        scenario: what to run (``run.body`` the point-mass biped).
+        progress: a progress bar on stderr.
+        model, state, arrivals: walkers, their state at their arrival (times from it; the
+            bridge's from t = 0) and arrival times, instead of the scenario's draws.
+
+    Returns:
+        The analytic engine's :class:`~mjbridge.result.Result` layout, ``engine="mujoco"``.
+    """
+    check_individual(scenario)
+    if scenario.run.body != "point-mass":
+        raise ScenarioError(f"individual walkers on the MuJoCo engine are point-mass bipeds, "
+                            f"not run.body {scenario.run.body!r}")
+    h = scenario.run.timestep
+    duration = scenario.run.duration
+    if model is None:
+        rng = scenario.rng()
+        model, arrivals = draw_walkers(scenario, rng)
+        state = initial_state(scenario, model, rng)
+    p = model.groups
+    out = _Samples(scenario, p)
+    arrive_at = np.array([_grid(a, h) for a in arrivals])
+    order = np.argsort(arrive_at, kind="stable")
+    departures = [_grid(d, h) for d in scenario.walkers.departures]
+    next_arrival = next_departure = 0
+    ids: list[int] = []  # walkers on the deck, in the order they came (= the crowd's bipeds)
+    falls: list[Fall] = []
+    departed: list[list[float]] = []
+    counts: dict[str, int] = {}
+    rebuilds = 0
+    deck = _empty_state(0.0, state.y[:2])
+    crowd = runner = rec = None
+    k0 = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(duration), unit="t", desc="simulate (mujoco)", leave=False,
+                   disable=None)
+    start = time.perf_counter()
+    t = 0.0
+    while True:
+        keep = list(range(len(ids)))
+        came: list[int] = []
+        if runner is not None and runner.fall is not None:
+            fall = runner.fall
+            falls.append(Fall(ids[fall.biped], fall.time, fall.reason))
+            keep.remove(fall.biped)
+        while next_arrival < p and arrive_at[order[next_arrival]] <= t + 1e-9 * h:
+            came.append(int(order[next_arrival]))
+            next_arrival += 1
+        while next_departure < len(departures) and departures[next_departure] <= t + 1e-9 * h:
+            next_departure += 1
+            queue = [ids[i] for i in keep] + came
+            if queue:
+                k = queue[0]
+                departed.append([k, t])
+                if keep:
+                    keep.pop(0)
+                else:
+                    came.pop(0)
+        if came or len(keep) != len(ids) or crowd is None:
+            if crowd is not None:
+                out.take(rec, np.array(ids, dtype=np.int64), k0)
+                _add_counts(counts, crowd.counts)
+                deck = crowd.snapshot()
+            deck = _rebuilt(model, state, deck, keep, came, t)
+            ids = [ids[i] for i in keep] + came
+            crowd = eng.open_crowd(scenario, sub_model(model, ids), deck)
+            rebuilds += 1
+            rec = Recorder(scenario, len(ids))
+            k0 = out.first_from(t)
+            rec.ctr[fast.CT_SAMPLE] = k0
+            runner = eng.Runner(crowd, rec)
+            if abs(k0 * out.dt - t) <= 1e-9 * h + 1e-12:
+                runner._record_sample()  # the sample now, with the deck as it is from now on
+        if t >= duration - 1e-9 * h:
+            break
+        t_stop = duration
+        if next_arrival < p:
+            t_stop = min(t_stop, arrive_at[order[next_arrival]])
+        if next_departure < len(departures):
+            t_stop = min(t_stop, departures[next_departure])
+        if progress:
+            t_stop = min(t_stop, _grid(t + max(duration / 50.0, 20.0), h))
+        status = runner.advance(t_stop)
+        t = float(crowd.d.time)
+        if status != fast.ST_FELL:
+            runner.fall = None
+        if bar is not None:
+            bar.n = round(t)
+            bar.refresh()
+    wall = time.perf_counter() - start
+    if bar is not None:
+        bar.close()
+    ids_arr = np.array(ids, dtype=np.int64)
+    final = crowd.snapshot()
+    out.take(rec, ids_arr, k0)
+    _add_counts(counts, crowd.counts)
+    y_full = np.full(2 + NB * p, np.nan)
+    y_full[:2] = final.y[:2]
+    extra = np.zeros((p, 2))
+    if ids:
+        cols = (2 + NB * ids_arr[:, None] + np.arange(NB)).ravel()
+        y_full[cols] = final.y[2:]
+        extra[ids_arr] = final.extra_work
+    k = out.k
+    if k < out.t.shape[0] and k * out.dt <= t + 1e-9:  # the end time, if a sample falls there
+        out.t[k] = k * out.dt
+        out.y[k] = y_full
+        if ids:
+            out.foot[k, ids_arr] = final.foot
+            out.plan[k, ids_arr] = final.plan[:, :2]
+            out.armed[k, ids_arr] = final.armed
+        k += 1
+    falls.sort(key=lambda f: (f.time, f.biped))
+    gone_at = np.full(p, np.nan)
+    for walker, td in departed:
+        gone_at[walker] = td
+    footsteps = np.concatenate(out.steps) if out.steps else np.zeros((0, hy.NFOOT))
+    stats = dict(counts, footsteps=int(footsteps.shape[0]), timestep=h, walkers=p,
+                 departed=departed, coupling="individual", rebuilds=rebuilds)
+    return Result(
+        scenario=scenario, engine="mujoco", t=out.t[:k].copy(), bridge_x=out.y[:k, 0].copy(),
+        bridge_v=out.y[:k, 1].copy(), body=out.y[:k, 2:].reshape(k, p, NB),
+        foot=out.foot[:k], next_foot=out.plan[:k], planned=out.armed[:k].astype(bool),
+        footsteps=footsteps[np.argsort(footsteps[:, hy.F_TIME], kind="stable")],
+        step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
+        masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=extra,
+        falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats,
+        arrival_times=arrive_at.astype(float), departure_times=gone_at)
+
+
+def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
+    for name, value in counts.items():
+        total[name] = total.get(name, 0) + value
+
+
+def _rebuilt(model: CrowdModel, template: CrowdState, deck: CrowdState, keep: list[int],
+             came: list[int], t: float) -> CrowdState:
+    """The deck's state at ``t`` with its bipeds ``keep`` (in order) and then walkers ``came``
+    arriving (:func:`~mjbridge.analytic.individual.arrival_state` from ``template``)."""
+    n = len(keep) + len(came)
+    y = np.empty(2 + NB * n)
+    y[:2] = deck.y[:2]
+    body = y[2:].reshape(n, NB)
+    old = deck.y[2:].reshape(-1, NB)
+    foot, plan = np.empty((n, 2)), np.empty((n, 3))
+    armed, t_hs = np.empty(n, dtype=np.int64), np.empty(n)
+    extra = np.zeros((n, 2))
+    for i, j in enumerate(keep):
+        body[i], foot[i], plan[i] = old[j], deck.foot[j], deck.plan[j]
+        armed[i], t_hs[i], extra[i] = deck.armed[j], deck.t_hs[j], deck.extra_work[j]
+    for i, k in enumerate(came, start=len(keep)):
+        body[i], foot[i], plan[i], armed[i], t_hs[i] = arrival_state(
+            model, template, k, t, float(deck.y[0]))
+    return CrowdState(t, y, foot, plan, armed, t_hs, extra, None)
