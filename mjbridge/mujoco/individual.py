@@ -10,13 +10,13 @@ built with :class:`mujoco.MjSpec` (:mod:`mjbridge.mujoco.build`, one biped per w
 own mass) from the deck's sub-model. At each arrival, departure or fall the run stops there, the
 state is read out in the analytic layout (:meth:`.engine.Crowd.snapshot`), the walker is added or
 dropped, and the new deck's model is compiled and loaded (:meth:`.engine.Crowd.load`); the run
-goes on on the compiled loop. Parking every walker in one model from the start (their leg
-equalities inactive until they arrive) was measured against it
-(``benchmarks/mujoco_individual.py``): a parked biped costs MuJoCo's RK4 as much as an active
-one, while a rebuild costs a compilation (milliseconds for tens of walkers) once per arrival,
-so a ramp of 2 every 20 time units spends a few per cent of its time rebuilding and parking
-would cost up to twice the steps; parking would also need every guard, projection and sample to
-skip the parked walkers (a second set of masks through the compiled scanner).
+goes on on the compiled loop. Parking every walker in one model from the start (leg equalities
+inactive until arrival) was measured against it (``benchmarks/bench_mujoco_individual.py``,
+tables in ``benchmarks/README.md``): parked bipeds are still integrated by MuJoCo's RK4, so a
+model of 10 walkers on the deck and 40 parked steps 2.6 times slower than the 10 alone, while a
+rebuild costs 5 ms (5 walkers) to 28 ms (50), under 2 % of a ramp run's time; parking would also
+need every guard, projection and sample to skip the parked walkers (a second set of masks through
+the compiled scanner and jumps).
 
 The state carried across a rebuild is the snapshot's: bodies' centres of mass and velocities
 (the legs' residual length rates projected out, as at every event), stance feet, plans, armed

@@ -1,0 +1,124 @@
+"""Individual walkers on the MuJoCo engine: rebuilding the deck's crowd against parking walkers.
+
+Prints three tables:
+
+1. the cost of one rebuild (``engine.open_crowd``: MjSpec build, compile, load) by deck size;
+2. MuJoCo's step cost (``mj_step``, RK4) of a model of ``on`` active bipeds plus ``parked``
+   bipeds whose leg equalities are inactive, against the model of the active ones alone: what
+   parking every walker from the start would cost per step;
+3. whole ramp runs (``walkers.ramp``) on the MuJoCo engine: wall time, the part spent
+   rebuilding, the cost per walker per time unit on the deck, and beside it the analytic engine.
+
+Usage: ``python benchmarks/bench_mujoco_individual.py [--repeat N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import mujoco
+import numpy as np
+
+from mjbridge.analytic.individual import draw_walkers, simulate_individual
+from mjbridge.analytic.setup import initial_state
+from mjbridge.mujoco import engine as eng
+from mjbridge.mujoco import individual as ind
+from mjbridge.mujoco.build import build
+from mjbridge.params import Scenario
+
+
+def _scenario(ramp: tuple[float, float, float], duration: float) -> Scenario:
+    return Scenario().with_updates({"walkers.ramp": list(ramp), "run.duration": duration})
+
+
+def rebuild_table(sizes: list[int], repeat: int) -> None:
+    print("| deck size P | rebuild [ms] |")
+    print("|---:|---:|")
+    for p in sizes:
+        sc = Scenario().with_updates({"walkers.individual": True, "crowd.pedestrians": p + 1})
+        rng = sc.rng()
+        model, _ = draw_walkers(sc, rng)
+        state = initial_state(sc, model, rng)
+        best = np.inf
+        for r in range(repeat):
+            ids = [i for i in range(p + 1) if i != r % (p + 1)]  # a new deck each time (no cache)
+            deck = ind._rebuilt(model, state, ind._empty_state(0.0, state.y[:2]), [], ids, 0.0)
+            t0 = time.perf_counter()
+            eng.open_crowd(sc, ind.sub_model(model, ids), deck)
+            best = min(best, time.perf_counter() - t0)
+        print(f"| {p} | {best * 1e3:.1f} |")
+
+
+def _step_cost(sc: Scenario, model, on: int, parked: int, steps: int) -> float:
+    cmj = build(sc, ind.sub_model(model, list(range(on + parked))))
+    m = cmj.model
+    d = mujoco.MjData(m)
+    d.eq_active[cmj.leg_eq[on:]] = 0  # parked: leg equality off (no constraint row)
+    mujoco.mj_forward(m, d)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        mujoco.mj_step(m, d)
+    return (time.perf_counter() - t0) / steps
+
+
+def parking_table(cases: list[tuple[int, int]], steps: int) -> None:
+    print("| active | parked | mj_step [µs] | active alone [µs] | ratio |")
+    print("|---:|---:|---:|---:|---:|")
+    sc = Scenario().with_updates({"walkers.individual": True, "crowd.pedestrians": 200})
+    model, _ = draw_walkers(sc, sc.rng())
+    for on, parked in cases:
+        both = _step_cost(sc, model, on, parked, steps)
+        alone = _step_cost(sc, model, on, 0, steps)
+        print(f"| {on} | {parked} | {both * 1e6:.1f} | {alone * 1e6:.1f} | {both / alone:.2f} |")
+
+
+def _timed_run(sc: Scenario):
+    """The MuJoCo run of ``sc`` and the seconds it spent opening (rebuilding) crowds."""
+    spent = [0.0]
+    opened = eng.open_crowd
+
+    def timed(*args, **kw):
+        t0 = time.perf_counter()
+        try:
+            return opened(*args, **kw)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    eng.open_crowd = timed
+    try:
+        return ind.simulate_individual(sc), spent[0]
+    finally:
+        eng.open_crowd = opened
+
+
+def ramp_table(ramps: list[tuple[float, float, float]], duration: float) -> None:
+    print("| ramp START,ADD,EVERY | final walkers | rebuilds | MuJoCo wall [s] | rebuilding [s] "
+          "| µs per walker per time unit | analytic [s] |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for ramp in ramps:
+        sc = _scenario(ramp, duration)
+        res, spent = _timed_run(sc.with_updates({"run.engine": "mujoco"}))
+        on_deck = float(np.sum(duration - res.arrival_times))  # walker time units on the deck
+        ana = simulate_individual(sc)
+        print(f"| {','.join(f'{v:g}' for v in ramp)} | {res.groups} | {res.stats['rebuilds']} "
+              f"| {res.wall_seconds:.2f} | {spent:.2f} | {res.wall_seconds / on_deck * 1e6:.0f} "
+              f"| {ana.wall_seconds:.2f} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    # warm the compiled kernels (numba caches, the library binding) before timing
+    ind.simulate_individual(_scenario((2, 1, 5), 10.0).with_updates({"run.engine": "mujoco"}))
+    simulate_individual(_scenario((2, 1, 5), 10.0))
+    rebuild_table([5, 10, 20, 50], args.repeat)
+    print()
+    parking_table([(5, 6), (10, 10), (25, 25), (10, 40)], 2000)
+    print()
+    ramp_table([(3, 2, 20.0), (10, 10, 20.0), (20, 10, 10.0)], 100.0)
+
+
+if __name__ == "__main__":
+    main()
