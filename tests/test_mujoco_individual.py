@@ -110,7 +110,8 @@ def test_departures_and_the_bridge_alone_match_the_analytic_engine():
     a, m = analytic(sc), mujoco_run(sc)
     assert m.stats["departed"] == a.stats["departed"] == [[0, 10.0], [1, 10.0]]
     np.testing.assert_array_equal(m.departure_times, a.departure_times)
-    assert np.all(np.isnan(m.body[m.t > 10.0]))
+    assert np.all(np.isnan(m.body[m.t >= 10.0]))
+    np.testing.assert_array_equal(np.isnan(m.body), np.isnan(a.body))
     assert m.summary()["pedestrians_final"] == 0
     assert np.abs(a.bridge_x[a.t > 15.0]).max() > 5e-3
     assert np.abs(a.bridge_x - m.bridge_x).max() < 1e-4

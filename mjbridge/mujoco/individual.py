@@ -14,7 +14,7 @@ goes on on the compiled loop. Parking every walker in one model from the start (
 inactive until arrival) was measured against it (``benchmarks/bench_mujoco_individual.py``,
 tables in ``benchmarks/README.md``): parked bipeds are still integrated by MuJoCo's RK4, so a
 model of 10 walkers on the deck and 40 parked steps 2.6 times slower than the 10 alone, while a
-rebuild costs 5 ms (5 walkers) to 28 ms (50), under 2 % of a ramp run's time; parking would also
+rebuild costs 5-30 ms (5-50 walkers), 1.5-7 % of a ramp run's time; parking would also
 need every guard, projection and sample to skip the parked walkers (a second set of masks through
 the compiled scanner and jumps).
 
@@ -101,6 +101,12 @@ class _Samples:
     def take(self, rec: Recorder, ids: np.ndarray, k0: int) -> None:
         """Copy a deck's samples ``k0 ..`` and footsteps, its bipeds being walkers ``ids``."""
         k1 = int(rec.ctr[fast.CT_SAMPLE])
+        # (a sample at the deck's first instant replaces the last deck's one: walkers who left
+        # then are off the deck in it)
+        self.y[k0:k1, 2:] = np.nan
+        self.foot[k0:k1] = np.nan
+        self.plan[k0:k1] = np.nan
+        self.armed[k0:k1] = 0
         for k in range(k0, k1):
             self.t[k] = rec.t[k]
             self.y[k, :2] = rec.y[k, :2]
