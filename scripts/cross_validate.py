@@ -1,7 +1,9 @@
 """Cross-validate the MuJoCo engine against the analytic engine and print a table.
 
 Rows: one biped on rigid ground for 20 steps; rigid-ground Floquet multipliers; P = 4, N = 400
-on the Millennium Bridge (X(t) over the first 100 time units, steady RMS); a treadmill run.
+on the Millennium Bridge (X(t) over the first 100 time units, steady RMS); a treadmill run; a
+small ramp of individual walkers (3, 2 more every 20 time units) on a light bridge, the
+scenario of ``tests/test_mujoco_individual.py``.
 Both engines run the same scenario (same timestep, same initial state from the shared setup).
 
     python scripts/cross_validate.py [--timestep 0.01] [--rms-duration 1000]
@@ -16,7 +18,9 @@ import numpy as np
 
 from mjbridge.analysis.floquet import floquet
 from mjbridge.analytic.engine import simulate_fast
+from mjbridge.analytic.individual import simulate_individual
 from mjbridge.mujoco.engine import simulate
+from mjbridge.mujoco.individual import simulate_individual as simulate_mujoco_individual
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams, TreadmillParams
 
 
@@ -81,6 +85,23 @@ def main() -> None:
     exact = tm.amplitude * np.sin(tm.angular_frequency * ts + tm.phase)
     rows.append(("  max |X_mujoco - A sin(wt + phi)|", float(np.abs(m.bridge_x - exact).max()),
                  1e-12))
+
+    m_bridge = 50.0  # light (m/M = 0.02 per walker), the paper's frequency and damping ratio
+    sc = Scenario().with_updates({
+        "walkers.ramp": [3, 2, 20.0], "run.duration": 100.0, "run.timestep": h,
+        "surface.bridge.mass": m_bridge, "surface.bridge.stiffness": 6888.0 * m_bridge / 1614.0,
+        "surface.bridge.damping": 50.2 * m_bridge / 1614.0,
+        "surface.bridge.initial_displacement": 0.01})
+    a = simulate_individual(sc)
+    m = simulate_mujoco_individual(sc)
+    rows.append(("ramp 3+2/20, individual walkers: max |X diff|, t < 100",
+                 float(np.abs(a.bridge_x - m.bridge_x).max()), 1e-4))
+    rows.append(("  max |X|, t < 100", float(np.abs(a.bridge_x).max()), None))
+    same = (a.footsteps.shape == m.footsteps.shape
+            and np.array_equal(a.footsteps[:, 1], m.footsteps[:, 1]))
+    rows.append(("  max |heel-strike time diff| (same footstep sequence)",
+                 float(np.abs(a.footsteps[:, 0] - m.footsteps[:, 0]).max()) if same else np.inf,
+                 1e-4))
 
     print(f"MuJoCo vs analytic engine, timestep {h:g} (both engines), RK4")
     print(f"{'quantity':58s} {'value':>12s} {'target':>8s}  ok")
