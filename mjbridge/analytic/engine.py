@@ -166,8 +166,8 @@ def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
     """Run ``scenario`` on the analytic engine (fast path, or the accurate path if asked)."""
     if scenario.walkers.enabled:
         if scenario.run.engine != "analytic":
-            raise ScenarioError(f"individual walkers run on the analytic engine's fast path, "
-                                f"not on {scenario.run.engine!r}")
+            raise ScenarioError(f"individual walkers run on the analytic engine's fast path "
+                                f"or on the mujoco engine, not on {scenario.run.engine!r}")
         from mjbridge.analytic.individual import simulate_individual
 
         return simulate_individual(scenario, progress=progress)
