@@ -540,7 +540,7 @@ def draw_walkers(scenario: Scenario, rng: np.random.Generator) -> tuple[CrowdMod
     return model, arrivals
 
 
-def _grid(t: float, h: float) -> float:
+def grid_time(t: float, h: float) -> float:
     """The first grid time at or after ``t``."""
     return math.ceil(t / h - 1e-9) * h
 
@@ -563,6 +563,21 @@ def arrival_state(model: CrowdModel, template: CrowdState, k: int, t: float,
     body[3] = 0.0
     return (body, template.foot[k].copy(), template.plan[k].copy(), int(template.armed[k]),
             float(template.t_hs[k]) + t)
+
+
+def check_sample_memory(p: int, n_samples: int, duration: float, dt: float,
+                        other: int = 0) -> None:
+    """Refuse a run whose samples of ``p`` walkers (and ``other`` bytes more) would take more
+    than ``MAX_SAMPLE_BYTES``.
+
+    Raises:
+        ScenarioError: with the size and what to raise.
+    """
+    need = n_samples * ((2 + NB * p) * 8 + p * 40) + other
+    if need > MAX_SAMPLE_BYTES:
+        raise ScenarioError(f"the samples of {p} walkers over {duration:g} time units every "
+                            f"{dt:g} would take {need / 2**30:.1f} GiB; raise "
+                            "run.sample_interval")
 
 
 def check_individual(scenario: Scenario) -> None:
@@ -655,11 +670,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     on_deck = np.clip(duration - arrivals, 0.0, None)
     f_max = model.gait[:, hy.G_TIME]
     capacity = int(np.sum(on_deck / f_max) * 1.1) + 8 * p + 64
-    need = n_samples * ((2 + NB * p) * 8 + p * 40) + capacity * NFOOT * 8
-    if need > MAX_SAMPLE_BYTES:
-        raise ScenarioError(f"the samples of {p} walkers over {duration:g} time units every "
-                            f"{dt:g} would take {need / 2**30:.1f} GiB; raise "
-                            "run.sample_interval")
+    check_sample_memory(p, n_samples, duration, dt, capacity * NFOOT * 8)
     samp_t = np.zeros(n_samples)
     samp_y = np.full((n_samples, 2 + NB * p), np.nan)
     samp_foot = np.full((n_samples, p, 2), np.nan)
@@ -668,8 +679,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     steps = np.zeros((capacity, NFOOT))
     ctr = np.zeros(NCTR, dtype=np.int64)
     deck = _Deck(model, state)
-    arrive_at = np.array([_grid(a, h) for a in arrivals])
-    departures = [_grid(d, h) for d in scenario.walkers.departures]
+    arrive_at = np.array([grid_time(a, h) for a in arrivals])
+    departures = [grid_time(d, h) for d in scenario.walkers.departures]
     order = np.argsort(arrive_at, kind="stable")
     next_arrival = 0
     next_departure = 0
@@ -707,7 +718,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         if next_departure < len(departures):
             t_stop = min(t_stop, departures[next_departure])
         if progress:
-            t_stop = min(t_stop, _grid(t + max(duration / 50.0, 20.0), h))
+            t_stop = min(t_stop, grid_time(t + max(duration / 50.0, 20.0), h))
         fstate[0] = t
         status = advance(fstate, *deck.views()[:6], deck.mass[:deck.n], deck.line_x[:deck.n],
                          deck.gait[:deck.n], model.surf, model.ctrl, h, t_stop, dt, samp_t,

@@ -42,10 +42,11 @@ from mjbridge.analytic import fast
 from mjbridge.analytic import hybrid as hy
 from mjbridge.analytic.engine import Recorder
 from mjbridge.analytic.individual import (
-    MAX_SAMPLE_BYTES,
     arrival_state,
     check_individual,
+    check_sample_memory,
     draw_walkers,
+    grid_time,
 )
 from mjbridge.analytic.setup import CrowdModel, CrowdState, initial_state
 from mjbridge.errors import ScenarioError
@@ -54,11 +55,6 @@ from mjbridge.params import Scenario
 from mjbridge.result import Fall, Result
 
 NB = hy.NB
-
-
-def _grid(t: float, h: float) -> float:
-    """The first grid time at or after ``t`` (the analytic engine's arrival and departure times)."""
-    return math.ceil(t / h - 1e-9) * h
 
 
 def sub_model(model: CrowdModel, ids: list[int]) -> CrowdModel:
@@ -80,11 +76,7 @@ class _Samples:
         dt = scenario.run.sample_interval
         duration = scenario.run.duration
         n = int(math.floor(duration / dt + 1e-9)) + 1
-        need = n * ((2 + NB * p) * 8 + p * 40)
-        if need > MAX_SAMPLE_BYTES:
-            raise ScenarioError(f"the samples of {p} walkers over {duration:g} time units every "
-                                f"{dt:g} would take {need / 2**30:.1f} GiB; raise "
-                                "run.sample_interval")
+        check_sample_memory(p, n, duration, dt)
         self.dt = dt
         self.k = 0
         self.t = np.zeros(n)
@@ -107,14 +99,13 @@ class _Samples:
         self.foot[k0:k1] = np.nan
         self.plan[k0:k1] = np.nan
         self.armed[k0:k1] = 0
-        for k in range(k0, k1):
-            self.t[k] = rec.t[k]
-            self.y[k, :2] = rec.y[k, :2]
-            cols = (2 + NB * ids[:, None] + np.arange(NB)).ravel()
-            self.y[k, cols] = rec.y[k, 2:]
-            self.foot[k, ids] = rec.foot[k]
-            self.plan[k, ids] = rec.plan[k]
-            self.armed[k, ids] = rec.armed[k]
+        self.t[k0:k1] = rec.t[k0:k1]
+        self.y[k0:k1, :2] = rec.y[k0:k1, :2]
+        cols = (2 + NB * ids[:, None] + np.arange(NB)).ravel()
+        self.y[k0:k1, cols] = rec.y[k0:k1, 2:]
+        self.foot[k0:k1, ids] = rec.foot[k0:k1]
+        self.plan[k0:k1, ids] = rec.plan[k0:k1]
+        self.armed[k0:k1, ids] = rec.armed[k0:k1]
         self.k = max(self.k, k1)
         steps = rec.steps[:int(rec.ctr[fast.CT_STEPS])].copy()
         steps[:, hy.F_BIPED] = ids[steps[:, hy.F_BIPED].astype(np.int64)]
@@ -147,9 +138,9 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         state = initial_state(scenario, model, rng)
     p = model.groups
     out = _Samples(scenario, p)
-    arrive_at = np.array([_grid(a, h) for a in arrivals])
+    arrive_at = np.array([grid_time(a, h) for a in arrivals])
     order = np.argsort(arrive_at, kind="stable")
-    departures = [_grid(d, h) for d in scenario.walkers.departures]
+    departures = [grid_time(d, h) for d in scenario.walkers.departures]
     next_arrival = next_departure = 0
     ids: list[int] = []  # walkers on the deck, in the order they came (= the crowd's bipeds)
     falls: list[Fall] = []
@@ -210,7 +201,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         if next_departure < len(departures):
             t_stop = min(t_stop, departures[next_departure])
         if progress:
-            t_stop = min(t_stop, _grid(t + max(duration / 50.0, 20.0), h))
+            t_stop = min(t_stop, grid_time(t + max(duration / 50.0, 20.0), h))
         status = runner.advance(t_stop)
         t = float(crowd.d.time)
         if status != fast.ST_FELL:
