@@ -596,6 +596,59 @@ def check_individual(scenario: Scenario) -> None:
                             "the treadmill")
 
 
+class Schedule:
+    """Who comes onto the deck and who leaves it, when (one rule for every engine).
+
+    Arrivals and departures happen at the first grid time at or after theirs
+    (:func:`grid_time`); walkers arrive in the order of their times (ties by number) and the
+    k-th departure takes off the walker on the deck longest (first in, first out), after the
+    same instant's arrivals.
+    """
+
+    def __init__(self, arrivals: np.ndarray, departures, h: float):
+        self.h = h
+        self.arrive_at = np.array([grid_time(a, h) for a in arrivals], dtype=float)
+        self.order = np.argsort(self.arrive_at, kind="stable")
+        self.departures = [grid_time(d, h) for d in departures]
+        self.next_arrival = 0
+        self.next_departure = 0
+        self.queue: list[int] = []  # walkers on the deck, in the order they came
+        self.departed: list[list[float]] = []  # [walker, time] by the departure schedule
+
+    def due(self, t: float) -> tuple[list[int], list[int]]:
+        """The walkers arriving at ``t`` and those leaving then (in that order)."""
+        eps = 1e-9 * self.h
+        came: list[int] = []
+        while (self.next_arrival < self.arrive_at.size
+               and self.arrive_at[self.order[self.next_arrival]] <= t + eps):
+            k = int(self.order[self.next_arrival])
+            came.append(k)
+            self.queue.append(k)
+            self.next_arrival += 1
+        gone: list[int] = []
+        while (self.next_departure < len(self.departures)
+               and self.departures[self.next_departure] <= t + eps):
+            self.next_departure += 1
+            if self.queue:
+                k = self.queue.pop(0)
+                self.departed.append([k, t])
+                gone.append(k)
+        return came, gone
+
+    def fell(self, k: int) -> None:
+        """Walker ``k`` fell and left the deck."""
+        self.queue.remove(k)
+
+    def next_stop(self, t_end: float) -> float:
+        """The next arrival or departure time, or ``t_end`` if none comes before."""
+        t = t_end
+        if self.next_arrival < self.arrive_at.size:
+            t = min(t, self.arrive_at[self.order[self.next_arrival]])
+        if self.next_departure < len(self.departures):
+            t = min(t, self.departures[self.next_departure])
+        return t
+
+
 class _Deck:
     """The walkers on the deck, compact (capacity P), and the bookkeeping of who is where."""
 
@@ -679,14 +732,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     steps = np.zeros((capacity, NFOOT))
     ctr = np.zeros(NCTR, dtype=np.int64)
     deck = _Deck(model, state)
-    arrive_at = np.array([grid_time(a, h) for a in arrivals])
-    departures = [grid_time(d, h) for d in scenario.walkers.departures]
-    order = np.argsort(arrive_at, kind="stable")
-    next_arrival = 0
-    next_departure = 0
-    queue: list[int] = []  # walkers on the deck, in the order they came
+    schedule = Schedule(arrivals, scenario.walkers.departures, h)
     falls: list[Fall] = []
-    departed: list[list[float]] = []
     fell = np.zeros(p, dtype=np.int64)
     reason = np.zeros(p, dtype=np.int64)
     fall_t = np.zeros(p)
@@ -699,24 +746,14 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     start = time.perf_counter()
     t = 0.0
     while True:
-        while next_arrival < p and arrive_at[order[next_arrival]] <= t + 1e-9 * h:
-            k = int(order[next_arrival])
+        came, gone = schedule.due(t)
+        for k in came:
             deck.add(k, t)
-            queue.append(k)
-            next_arrival += 1
-        while next_departure < len(departures) and departures[next_departure] <= t + 1e-9 * h:
-            next_departure += 1
-            if queue:
-                k = queue.pop(0)
-                departed.append([k, t])
-                deck.remove(deck.ids[:deck.n] != k)
+        for k in gone:
+            deck.remove(deck.ids[:deck.n] != k)
         if t >= duration - 1e-9 * h:
             break
-        t_stop = duration
-        if next_arrival < p:
-            t_stop = min(t_stop, arrive_at[order[next_arrival]])
-        if next_departure < len(departures):
-            t_stop = min(t_stop, departures[next_departure])
+        t_stop = schedule.next_stop(duration)
         if progress:
             t_stop = min(t_stop, grid_time(t + max(duration / 50.0, 20.0), h))
         fstate[0] = t
@@ -733,7 +770,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
             for i in gone:
                 k = int(deck.ids[i])
                 falls.append(Fall(k, float(fall_t[i]), hy.FALL_REASONS[int(reason[i])]))
-                queue.remove(k)
+                schedule.fell(k)
             deck.remove(fell[:deck.n] == 0)
             fell[:] = 0
         if bar is not None:
@@ -758,12 +795,12 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         k += 1
     falls.sort(key=lambda f: (f.time, f.biped))
     gone_at = np.full(p, np.nan)
-    for walker, td in departed:
+    for walker, td in schedule.departed:
         gone_at[walker] = td
     footsteps = steps[:int(ctr[CT_STEPS])]  # in time order (a grid step logs walker by walker)
     stats = {"rk4_steps": int(ctr[CT_RK4]), "midstance_events": int(ctr[CT_MIDSTANCES]),
              "footsteps": int(ctr[CT_STEPS]), "timestep": h, "walkers": p,
-             "departed": departed, "coupling": "individual"}
+             "departed": schedule.departed, "coupling": "individual"}
     return Result(
         scenario=scenario, engine="analytic", t=samp_t[:k].copy(), bridge_x=samp_y[:k, 0].copy(),
         bridge_v=samp_y[:k, 1].copy(), body=samp_y[:k, 2:].reshape(k, p, NB),
@@ -772,4 +809,4 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
         masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=np.zeros((p, 2)),
         falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats,
-        arrival_times=arrive_at.astype(float), departure_times=gone_at)
+        arrival_times=schedule.arrive_at.copy(), departure_times=gone_at)

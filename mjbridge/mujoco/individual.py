@@ -9,7 +9,8 @@ run the same people), and each arrives at the analytic engine's arrival state
 built with :class:`mujoco.MjSpec` (:mod:`mjbridge.mujoco.build`, one biped per walker with its
 own mass) from the deck's sub-model. At each arrival, departure or fall the run stops there, the
 state is read out in the analytic layout (:meth:`.engine.Crowd.snapshot`), the walker is added or
-dropped, and the new deck's model is compiled and loaded (:meth:`.engine.Crowd.load`); the run
+dropped (:class:`~mjbridge.analytic.individual.Schedule`, the analytic engine's rule), and
+the new deck's model is compiled and loaded (:meth:`.engine.Crowd.load`); the run
 goes on on the compiled loop. Parking every walker in one model from the start (leg equalities
 inactive until arrival) was measured against it (``benchmarks/bench_mujoco_individual.py``,
 tables in ``benchmarks/README.md``): parked bipeds are still integrated by MuJoCo's RK4, so a
@@ -42,6 +43,7 @@ from mjbridge.analytic import fast
 from mjbridge.analytic import hybrid as hy
 from mjbridge.analytic.engine import Recorder
 from mjbridge.analytic.individual import (
+    Schedule,
     arrival_state,
     check_individual,
     check_sample_memory,
@@ -138,13 +140,9 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         state = initial_state(scenario, model, rng)
     p = model.groups
     out = _Samples(scenario, p)
-    arrive_at = np.array([grid_time(a, h) for a in arrivals])
-    order = np.argsort(arrive_at, kind="stable")
-    departures = [grid_time(d, h) for d in scenario.walkers.departures]
-    next_arrival = next_departure = 0
+    schedule = Schedule(arrivals, scenario.walkers.departures, h)
     ids: list[int] = []  # walkers on the deck, in the order they came (= the crowd's bipeds)
     falls: list[Fall] = []
-    departed: list[list[float]] = []
     counts: dict[str, int] = {}
     rebuilds = 0
     deck = _empty_state(0.0, state.y[:2])
@@ -159,25 +157,17 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     start = time.perf_counter()
     t = 0.0
     while True:
-        keep = list(range(len(ids)))
-        came: list[int] = []
+        off: set[int] = set()
         if runner is not None and runner.fall is not None:
             fall = runner.fall
-            falls.append(Fall(ids[fall.biped], fall.time, fall.reason))
-            keep.remove(fall.biped)
-        while next_arrival < p and arrive_at[order[next_arrival]] <= t + 1e-9 * h:
-            came.append(int(order[next_arrival]))
-            next_arrival += 1
-        while next_departure < len(departures) and departures[next_departure] <= t + 1e-9 * h:
-            next_departure += 1
-            queue = [ids[i] for i in keep] + came
-            if queue:
-                k = queue[0]
-                departed.append([k, t])
-                if keep:
-                    keep.pop(0)
-                else:
-                    came.pop(0)
+            k = ids[fall.biped]
+            falls.append(Fall(k, fall.time, fall.reason))
+            schedule.fell(k)
+            off.add(k)
+        came, gone = schedule.due(t)
+        off.update(gone)
+        keep = [i for i, k in enumerate(ids) if k not in off]
+        came = [k for k in came if k not in off]
         if came or len(keep) != len(ids) or crowd is None:
             if crowd is not None:
                 out.take(rec, np.array(ids, dtype=np.int64), k0)
@@ -195,11 +185,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
                 runner._record_sample()  # the sample now, with the deck as it is from now on
         if t >= duration - 1e-9 * h:
             break
-        t_stop = duration
-        if next_arrival < p:
-            t_stop = min(t_stop, arrive_at[order[next_arrival]])
-        if next_departure < len(departures):
-            t_stop = min(t_stop, departures[next_departure])
+        t_stop = schedule.next_stop(duration)
         if progress:
             t_stop = min(t_stop, grid_time(t + max(duration / 50.0, 20.0), h))
         status = runner.advance(t_stop)
@@ -234,11 +220,11 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         k += 1
     falls.sort(key=lambda f: (f.time, f.biped))
     gone_at = np.full(p, np.nan)
-    for walker, td in departed:
+    for walker, td in schedule.departed:
         gone_at[walker] = td
     footsteps = np.concatenate(out.steps) if out.steps else np.zeros((0, hy.NFOOT))
     stats = dict(counts, footsteps=int(footsteps.shape[0]), timestep=h, walkers=p,
-                 departed=departed, coupling="individual", rebuilds=rebuilds)
+                 departed=schedule.departed, coupling="individual", rebuilds=rebuilds)
     return Result(
         scenario=scenario, engine="mujoco", t=out.t[:k].copy(), bridge_x=out.y[:k, 0].copy(),
         bridge_v=out.y[:k, 1].copy(), body=out.y[:k, 2:].reshape(k, p, NB),
@@ -247,7 +233,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
         masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=extra,
         falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats,
-        arrival_times=arrive_at.astype(float), departure_times=gone_at)
+        arrival_times=schedule.arrive_at.copy(), departure_times=gone_at)
 
 
 def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
