@@ -4,8 +4,9 @@ Prints three tables:
 
 1. the cost of one rebuild (``engine.open_crowd``: MjSpec build, compile, load) by deck size;
 2. MuJoCo's step cost (``mj_step``, RK4) of a model of ``on`` active bipeds plus ``parked``
-   bipeds whose leg equalities are inactive, against the model of the active ones alone: what
-   parking every walker from the start would cost per step;
+   bipeds whose leg equalities are inactive (falling freely here: only the step cost is timed),
+   against the model of the active ones alone: what parking every walker from the start would
+   cost per step;
 3. whole ramp runs (``walkers.ramp``) on the MuJoCo engine: wall time, the part spent
    rebuilding, the cost per walker per time unit on the deck, and beside it the analytic engine.
 

@@ -679,7 +679,9 @@ class Runner:
                 c.all_legs, c.qvel_save, c._root_body, c.cmj.surface.qpos, c.cmj.surface.dof,
                 rec, fast.CT_SAMPLE, c.foot, c.scan.biped, kn.B_PLAN_X, c.armed)
 
-    def _record_sample(self) -> None:
+    def record_sample(self) -> None:
+        """Record the sample ``rec.ctr[CT_SAMPLE]`` (its time ``k * sample_dt``) at the state now
+        (the run loop does at every sample time; a caller that changed the crowd at one, too)."""
         if self._sample is not None and self._sample():
             return
         rec = self.rec
@@ -760,7 +762,7 @@ class Runner:
         m, d = c.m, c.d
         h = c.h
         if self.rec is not None and self.rec.ctr[fast.CT_SAMPLE] == 0 and d.time <= 1e-12:
-            self._record_sample()
+            self.record_sample()
         c.scan.fp[kn.FP_SECTION] = 1.0 if section_target > 0 else 0.0
         if self._immediate():
             return fast.ST_FELL
@@ -828,7 +830,7 @@ class Runner:
                     scan.commit()
                     hits = kn.HIT_STALL  # check the stances (the kernel stopped before)
                 if abs(t1 - next_sample) <= 1e-9:
-                    self._record_sample()
+                    self.record_sample()
                     next_sample = self._next_sample_time()
                 if hits:
                     stalled = np.flatnonzero(t1 - c.t_hs > hy.STALL_STEPS * c.step_time)

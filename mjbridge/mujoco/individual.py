@@ -182,7 +182,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
             rec.ctr[fast.CT_SAMPLE] = k0
             runner = eng.Runner(crowd, rec)
             if abs(k0 * out.dt - t) <= 1e-9 * h + 1e-12:
-                runner._record_sample()  # the sample now, with the deck as it is from now on
+                runner.record_sample()  # the sample now, with the deck as it is from now on
         if t >= duration - 1e-9 * h:
             break
         t_stop = schedule.next_stop(duration)

@@ -282,7 +282,7 @@ def _i(tab, i, n):
 
 @_jit
 def sample(tab, sz, dt):
-    """One sample of the run's recorder (``Runner._record_sample``), compiled: the time, the
+    """One sample of the run's recorder (``Runner.record_sample``), compiled: the time, the
     body state (:func:`_native_body_state`), feet, plans and armed flags. False where not done
     (the recorder is full, or the Gram matrix is not SPD: the caller takes the Python path)."""
     ctr = _i(tab, SA_CTR, sz[SZ_NCTR])
