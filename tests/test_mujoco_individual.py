@@ -82,8 +82,9 @@ def test_individual_mujoco_runs_are_deterministic(ramp_runs):
 
 
 def test_individual_crowds_run_on_the_compiled_loop(monkeypatch):
-    """Every rebuilt crowd keeps the compiled loop (no per-step hook), and it gives the Python
-    loop's trajectory to the last bit, rebuilds included."""
+    """Every rebuilt crowd keeps the compiled loop (no per-step hook) and its walkers' own
+    masses, and the compiled loop gives the Python loop's trajectory to the last bit, rebuilds
+    included."""
     crowds = []
     opened = eng.open_crowd
 
@@ -96,6 +97,9 @@ def test_individual_crowds_run_on_the_compiled_loop(monkeypatch):
     compiled = mujoco_run(sc)
     assert len(crowds) == 3
     assert all(c.native is not None and c.before_step is None for c in crowds)
+    # each biped of the MjSpec model weighs what its walker drew (walkers 0..6 on the deck)
+    np.testing.assert_allclose(crowds[-1].cmj.mass, compiled.masses[:7], rtol=1e-12)
+    assert np.ptp(compiled.masses) > 0.1
     monkeypatch.setattr(eng, "USE_NATIVE", False)
     python = mujoco_run(sc)
     assert crowds[-1].native is None
