@@ -74,6 +74,9 @@ engine piece by piece (shooting, benchmarks, tests), :func:`open_crowd` gives a 
 ``jumps``, ``counts``, :meth:`~Crowd.snapshot`, :meth:`~Crowd.midstance`, :meth:`~Crowd.project`,
 :meth:`~Crowd.leg_force`) and a :class:`Runner` advances it (:meth:`Runner.advance`).
 
+Individual walkers (``scenario.walkers``: arrivals, departures, falls of one walker) run in
+:mod:`mjbridge.mujoco.individual`, which rebuilds the crowd of the walkers on the deck.
+
 States enter and leave in the analytic engine's layout (:class:`~mjbridge.analytic.setup.
 CrowdState`), so both engines start from the same initial conditions and their results compare
 directly. Bodies are read generally: a biped's position and velocity are those of its subtree's
