@@ -21,13 +21,16 @@ def simulate(scenario: Scenario, *, progress: bool = False) -> Result:
 
     check_run(scenario)  # refuse a run that cannot fit in memory before allocating it
     engine = scenario.run.engine
-    if engine in ("analytic", "accurate") or scenario.walkers.enabled:
+    if engine in ("analytic", "accurate"):
         from mjbridge.analytic.engine import simulate as run
 
         return run(scenario, progress=progress)
     if engine == "mujoco":
         try:
-            from mjbridge.mujoco.engine import simulate as run
+            if scenario.walkers.enabled:  # individual walkers, arriving and leaving
+                from mjbridge.mujoco.individual import simulate_individual as run
+            else:
+                from mjbridge.mujoco.engine import simulate as run
         except ImportError as exc:
             raise MjbridgeError(f"the MuJoCo engine is not available: {exc}") from None
         import numpy as np

@@ -74,6 +74,9 @@ engine piece by piece (shooting, benchmarks, tests), :func:`open_crowd` gives a 
 ``jumps``, ``counts``, :meth:`~Crowd.snapshot`, :meth:`~Crowd.midstance`, :meth:`~Crowd.project`,
 :meth:`~Crowd.leg_force`) and a :class:`Runner` advances it (:meth:`Runner.advance`).
 
+Individual walkers (``scenario.walkers``: arrivals, departures, falls of one walker) run in
+:mod:`mjbridge.mujoco.individual`, which rebuilds the crowd of the walkers on the deck.
+
 States enter and leave in the analytic engine's layout (:class:`~mjbridge.analytic.setup.
 CrowdState`), so both engines start from the same initial conditions and their results compare
 directly. Bodies are read generally: a biped's position and velocity are those of its subtree's
@@ -679,7 +682,9 @@ class Runner:
                 c.all_legs, c.qvel_save, c._root_body, c.cmj.surface.qpos, c.cmj.surface.dof,
                 rec, fast.CT_SAMPLE, c.foot, c.scan.biped, kn.B_PLAN_X, c.armed)
 
-    def _record_sample(self) -> None:
+    def record_sample(self) -> None:
+        """Record the sample ``rec.ctr[CT_SAMPLE]`` (its time ``k * sample_dt``) at the state now
+        (the run loop does at every sample time; a caller that changed the crowd at one, too)."""
         if self._sample is not None and self._sample():
             return
         rec = self.rec
@@ -760,7 +765,7 @@ class Runner:
         m, d = c.m, c.d
         h = c.h
         if self.rec is not None and self.rec.ctr[fast.CT_SAMPLE] == 0 and d.time <= 1e-12:
-            self._record_sample()
+            self.record_sample()
         c.scan.fp[kn.FP_SECTION] = 1.0 if section_target > 0 else 0.0
         if self._immediate():
             return fast.ST_FELL
@@ -828,7 +833,7 @@ class Runner:
                     scan.commit()
                     hits = kn.HIT_STALL  # check the stances (the kernel stopped before)
                 if abs(t1 - next_sample) <= 1e-9:
-                    self._record_sample()
+                    self.record_sample()
                     next_sample = self._next_sample_time()
                 if hits:
                     stalled = np.flatnonzero(t1 - c.t_hs > hy.STALL_STEPS * c.step_time)
