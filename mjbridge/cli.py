@@ -85,7 +85,9 @@ def _add_model_options(p: argparse.ArgumentParser, *, crowd: bool) -> None:
         g.add_argument("--groups", type=int, help="P, simulated bipeds")
         g.add_argument("--duration", type=float, help="simulated time [time units]")
         g.add_argument("--seed", type=int, help="random seed")
-        g.add_argument("--frequency-sd", type=float, help="s.d. of step frequencies")
+        g.add_argument("--frequency-sd", type=float,
+                       help="s.d. of step frequencies (walkers.frequency_sd for individual "
+                            "walkers)")
         g.add_argument("--sample-interval", type=float, help="output sampling [time units]")
         g.add_argument("--initial-displacement", type=float, help="bridge X(0) [l0]")
         g.add_argument("--ramp", type=_ramp, metavar="START,ADD,EVERY",
@@ -141,8 +143,16 @@ def scenario_from_args(args: argparse.Namespace):
     if args.gains is not None:
         for k, v in zip(("k1", "k2", "k3", "k4"), args.gains, strict=True):
             updates[f"gains.{k}"] = v
+    individual = (base.walkers.enabled or getattr(args, "ramp", None) is not None
+                  or bool(getattr(args, "individual", None)))
+    if individual:  # every walker is its own biped, with the walkers' own frequency spread
+        if getattr(args, "groups", None) is not None:
+            raise ScenarioError("--groups has no meaning for individual walkers (--ramp, "
+                                "--individual or a [walkers] schedule): each walker is a biped")
+        if "crowd.frequency_sd" in updates:
+            updates["walkers.frequency_sd"] = updates.pop("crowd.frequency_sd")
     n = updates.get("crowd.pedestrians")
-    if getattr(args, "groups", None) is None and n is not None and n > 0:
+    if getattr(args, "groups", None) is None and n is not None and n > 0 and not individual:
         if base.crowd.groups > n:
             raise ScenarioError(
                 f"--pedestrians {updates['crowd.pedestrians']:g} is fewer than the scenario's "

@@ -76,8 +76,7 @@ def samples(scenario) -> int:
 def bipeds(scenario) -> int:
     """Number of simulated bipeds: one per walker of an individual crowd's schedule, else P."""
     if scenario.walkers.enabled:
-        return int(scenario.walkers.arrival_times(scenario.run.duration,
-                                                  scenario.crowd.pedestrians).size)
+        return scenario.walkers.count(scenario.run.duration, scenario.crowd.pedestrians)
     return scenario.crowd.groups
 
 

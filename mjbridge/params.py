@@ -330,7 +330,10 @@ WALKER_SPEED_SD = 0.0
 
 def _numbers(name: str, values: Any) -> tuple[float, ...]:
     if isinstance(values, (str, bytes, dict)) or not hasattr(values, "__iter__"):
-        raise ScenarioError(f"{name} must be a list of numbers, got {values!r}")
+        raise ScenarioError(f"{name} must be a list of numbers, got {_shown(values)}")
+    if hasattr(values, "__len__") and len(values) > MAX_PEDESTRIANS:
+        raise ScenarioError(f"{name} has {len(values)} entries, more than {MAX_PEDESTRIANS:g} (one "
+                            "per walker; the crowd limit)")
     return tuple(_non_negative(f"{name}[{i}]", v) for i, v in enumerate(values))
 
 
@@ -405,12 +408,47 @@ class WalkerParams:
         """Whether the crowd is simulated walker by walker."""
         return self.individual or bool(self.ramp) or bool(self.arrivals)
 
+    def count(self, duration: float, pedestrians: float) -> int:
+        """Number of walkers the schedule brings during ``duration``, computed without arrays.
+
+        Raises:
+            ScenarioError: without a schedule, if ``pedestrians`` is not a whole number; if the
+                schedule brings nobody, more than ``MAX_PEDESTRIANS`` walkers (the crowd limit,
+                checked before any array of them is allocated), or fewer walkers than
+                departures.
+        """
+        if self.arrivals:
+            n, setting = float(len(self.arrivals)), "walkers.arrivals"
+        elif self.ramp:
+            start, add, every = self.ramp
+            ratio = duration / every - 1e-9
+            later = math.ceil(ratio) - 1 if math.isfinite(ratio) else math.inf
+            n = start + (add * max(later, 0) if add else 0.0)
+            setting = (f"walkers.ramp = {start:g},{add:g},{every:g} over run.duration "
+                       f"{duration:g}")
+        else:
+            if int(pedestrians) != pedestrians:
+                raise ScenarioError(f"individual walkers need a whole number of pedestrians, got "
+                                    f"{pedestrians:g}")
+            n, setting = float(pedestrians), "crowd.pedestrians"
+        if n > MAX_PEDESTRIANS:
+            raise ScenarioError(
+                f"{setting} brings {n:.4g} individual walkers, more than {MAX_PEDESTRIANS:g} (the "
+                "crowd limit: no footbridge carries such a crowd)")
+        if n < 1:
+            raise ScenarioError(f"the walker schedule ({setting}) brings nobody onto the deck")
+        if len(self.departures) > n:
+            raise ScenarioError(f"walkers.departures has {len(self.departures)} times but the "
+                                f"schedule ({setting}) brings only {int(n)} walkers")
+        return int(n)
+
     def arrival_times(self, duration: float, pedestrians: float) -> np.ndarray:
         """(N,) arrival time of every walker, in order [time units].
 
         Raises:
-            ScenarioError: without a schedule, if ``pedestrians`` is not a whole number.
+            ScenarioError: as :meth:`count` (checked first).
         """
+        self.count(duration, pedestrians)
         if self.arrivals:
             return np.array(self.arrivals, dtype=float)
         if self.ramp:
@@ -418,9 +456,6 @@ class WalkerParams:
             k = np.arange(1, int(math.ceil(duration / every - 1e-9)))
             times = np.repeat(k * every, int(add))
             return np.concatenate([np.zeros(int(start)), times])
-        if int(pedestrians) != pedestrians:
-            raise ScenarioError(f"individual walkers need a whole number of pedestrians, got "
-                                f"{pedestrians:g}")
         return np.zeros(int(pedestrians))
 
 
@@ -524,6 +559,8 @@ class Scenario:
                 raise ScenarioError(f"scenario.{key} must be a {cls.__name__}")
         if not isinstance(self.name, str):
             raise ScenarioError("scenario.name must be a string")
+        if self.walkers.enabled:  # the schedule's size and departures, before any run
+            self.walkers.count(self.run.duration, self.crowd.pedestrians)
 
     # ------------------------------------------------------------------ derived
     @property

@@ -301,8 +301,7 @@ def _walkers(path: Path, scenario: Scenario, a: dict[str, np.ndarray]) -> int:
                              "individual in its scenario)")
         return scenario.crowd.groups
     try:
-        p = scenario.walkers.arrival_times(scenario.run.duration,
-                                           scenario.crowd.pedestrians).size
+        p = scenario.walkers.count(scenario.run.duration, scenario.crowd.pedestrians)
     except ScenarioError as exc:
         raise _bad(path, f"bad walker schedule in the file's scenario: {exc}") from None
     if "arrival_times" not in a:
