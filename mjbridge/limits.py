@@ -11,7 +11,8 @@ Limits:
   (``MemAvailable`` of ``/proc/meminfo``; the physical memory where that is unknown), or the
   number of bytes in the environment variable ``MJBRIDGE_MAX_MEMORY``;
 * video frames: ``MAX_FRAMES`` (about 55 minutes at 30 frames per second);
-* sweep points: ``MAX_POINTS`` per sweep file.
+* sweep points: ``MAX_POINTS`` per sweep file;
+* figures drawn in a rendered frame: ``MAX_FIGURES`` (walkers or members).
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ from mjbridge.errors import MjbridgeError
 
 MAX_FRAMES = 100_000  # frames of one video (a frame takes ~0.02-0.1 s to draw and encode)
 MAX_POINTS = 100_000  # points of one sweep (each is a simulation and a file in the store)
+# Figures of one rendered frame: ten times the Millennium Bridge's opening-day crowd (~2000); a
+# frame's cost grows with them (about 0.04 ms each: 1e6 members took 38 s a frame).
+MAX_FIGURES = 20_000
 MEMORY_FRACTION = 0.8  # share of the available memory one request may use
 _GROUP_BYTES = {"analytic": 64 * 2**10, "accurate": 64 * 2**10, "mujoco": 2**20}  # per biped
 

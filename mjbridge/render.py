@@ -64,7 +64,7 @@ import numpy as np
 from mjbridge import units
 from mjbridge.errors import MjbridgeError, ResultError
 from mjbridge.files import atomic_open, atomic_path, check_output
-from mjbridge.limits import MAX_FRAMES, check_count
+from mjbridge.limits import MAX_FIGURES, MAX_FRAMES, check_count
 from mjbridge.result import Result
 
 if TYPE_CHECKING:
@@ -557,6 +557,8 @@ class Scene:
         r = self.result
         p = r.groups
         if self.replay.individual:
+            check_count(p, MAX_FIGURES, "figures drawn in a frame",
+                        "the individual walkers of the result")
             self._fig_biped = np.arange(p)
             self._fig_dx = np.zeros(p)
             rank = np.zeros(p)
@@ -570,6 +572,8 @@ class Scene:
             self._fig_colour = self.colours
         else:
             n = max(p, round(float(r.scenario.crowd.pedestrians)))
+            check_count(n, MAX_FIGURES, "figures drawn in a frame",
+                        "--members with the result's crowd.pedestrians")
             i = np.arange(n)
             self._fig_biped = i % p  # members of the groups in turn
             self._fig_dx = lane_lines(n, r.scenario.crowd.lane_spacing) - r.line_x[i % p]

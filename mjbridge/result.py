@@ -417,3 +417,35 @@ def _check_arrays(path: Path, a: dict[str, np.ndarray], scenario: Scenario, meta
     for key in ("step_frequencies", "step_lengths", "masses"):
         if np.any(a[key] <= 0):
             raise _bad(path, f"{key} must be positive")
+    if scenario.walkers.enabled:
+        _check_deck(path, a, scenario, meta, p)
+
+
+def _check_deck(path: Path, a: dict[str, np.ndarray], scenario: Scenario, meta: dict,
+                p: int) -> None:
+    """Individual walkers: the saved arrival and departure times are the scenario's schedule on
+    the time grid, and each walker's samples are NaN exactly while it is off the deck (before it
+    arrived, after it departed or fell), within one timestep of those instants."""
+    h = scenario.run.timestep
+    tol = 2.0 * h + 1e-9 * scenario.run.duration
+    plan = scenario.walkers.arrival_times(scenario.run.duration, scenario.crowd.pedestrians)
+    arrive = a["arrival_times"]
+    if np.any(arrive < plan - tol) or np.any(arrive > plan + tol):
+        raise _bad(path, "arrival_times differ from its scenario's walker schedule")
+    end = meta["end_time"]
+    gone = a.get("departure_times", np.full(p, np.nan)).copy()
+    left = np.isfinite(gone)
+    if np.any(gone[left] < arrive[left] - tol) or np.any(gone[left] > end + tol):
+        raise _bad(path, "departure_times must lie between each walker's arrival and end_time "
+                         "(NaN: never departed)")
+    if int(left.sum()) > len(scenario.walkers.departures):
+        raise _bad(path, "departure_times record more departures than its scenario's schedule")
+    for f in meta["falls"]:
+        gone[f.biped] = min(gone[f.biped], f.time) if np.isfinite(gone[f.biped]) else f.time
+    t = a["t"][:, None]
+    on = (t >= arrive + tol) & ~(t >= gone - tol)
+    off = (t < arrive - tol) | (t > gone + tol)
+    nan = np.isnan(a["body"]).all(axis=-1)
+    if np.any(nan & on) or np.any(~nan & off):
+        raise _bad(path, "body: a walker's samples must be NaN exactly while it is off the deck "
+                         "(before arrival_times, after departure_times or its fall)")

@@ -4,14 +4,18 @@ crowd is allocated; the walkers' own frequency spread is the one ``--frequency-s
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 
+import mjbridge
 from mjbridge import Scenario
 from mjbridge.cli import build_parser, main, scenario_from_args
 from mjbridge.errors import ScenarioError
+from mjbridge.limits import MAX_FIGURES
 from mjbridge.params import MAX_PEDESTRIANS, WalkerParams
 from tests.test_reliability_files import assert_clean
 
@@ -125,4 +129,79 @@ def test_spreads_that_draw_impossible_walkers_refused(walkers, named, tmp_path, 
     rc = main(["simulate", "--scenario", str(path), "--pedestrians", "20", "--out", str(out),
                "--no-progress"])
     assert_clean(rc, capsys.readouterr().err, named)
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ results of individual crowds
+@pytest.fixture(scope="module")
+def individual_run(tmp_path_factory):
+    """Five walkers (two at t = 0, one at 3, 6, 9; one departs at 4.2), 10 time units, saved."""
+    sc = Scenario().with_updates({"run.duration": 10.0, "walkers.ramp": [2, 1, 3.0],
+                                  "walkers.departures": [4.2]})
+    result = mjbridge.simulate(sc)
+    return result, result.save(tmp_path_factory.mktemp("ind") / "run.npz")
+
+
+def _forged(result, path, **arrays):
+    forged = dataclasses.replace(result, **arrays)
+    return forged.save(path)
+
+
+def _shift(a, k, value):
+    a = np.array(a, dtype=float)
+    a[k] = value
+    return a
+
+
+@pytest.mark.parametrize("change,named", [
+    (lambda r: {"arrival_times": r.arrival_times + 1.0}, "arrival_times"),
+    (lambda r: {"arrival_times": r.arrival_times * 0.0}, "arrival_times"),
+    (lambda r: {"arrival_times": _shift(r.arrival_times, 2, 1e6)}, "arrival_times"),
+    (lambda r: {"arrival_times": _shift(r.arrival_times, 1, np.nan)}, "arrival_times"),
+    (lambda r: {"arrival_times": r.arrival_times[::-1].copy()}, "arrival_times"),
+    (lambda r: {"arrival_times": r.arrival_times[:-1]}, "arrival_times"),
+    (lambda r: {"departure_times": _shift(r.departure_times, 4, 1.0)}, "departure_times"),
+    (lambda r: {"departure_times": _shift(r.departure_times, 1, 1e300)}, "departure_times"),
+    (lambda r: {"departure_times": _shift(r.departure_times, 1, -np.inf)}, "departure_times"),
+    (lambda r: {"departure_times": np.zeros(r.groups)}, "departure_times"),
+    (lambda r: {"body": np.nan_to_num(r.body, nan=0.1)}, "body"),       # on before arriving
+    (lambda r: {"body": np.full_like(r.body, np.nan)}, "body"),          # nobody ever on
+    (lambda r: {"body": _shift(r.body, (slice(None), 0), np.nan)}, "body"),  # walker 0 absent
+])
+@pytest.mark.parametrize("command", ["plot", "render-frame"])
+def test_forged_individual_results_refused(individual_run, change, named, command, tmp_path,
+                                           capsys):
+    result, _ = individual_run
+    bad = _forged(result, tmp_path / "bad.npz", **change(result))
+    out = tmp_path / "out.png"
+    extra = ["--time", "5"] if command == "render-frame" else []
+    rc = main([command, str(bad), "--out", str(out), *extra])
+    assert_clean(rc, capsys.readouterr().err, bad, named)
+    assert not out.exists()
+
+
+def test_individual_results_with_departures_and_falls_load(individual_run, tmp_path):
+    """The consistency rule holds for what both engines save: departures, falls, arrivals on
+    and between samples."""
+    result, path = individual_run
+    assert np.isfinite(result.departure_times).sum() == 1
+    mjbridge.load_result(path)
+    for engine in ("analytic", "mujoco"):
+        sc = Scenario().with_updates({"run.duration": 10.0, "run.engine": engine,
+                                      "walkers.ramp": [3, 2, 2.0], "gains.k2": -3.0,
+                                      "walkers.departures": [5.03]})
+        r = mjbridge.simulate(sc)
+        assert r.falls  # reversed gains: walkers step off
+        mjbridge.load_result(r.save(tmp_path / f"{engine}.npz"))
+
+
+def test_members_drawn_limited(tmp_path, capsys):
+    """A P-group crowd of 1e6 pedestrians drawn as members: refused before any frame."""
+    path = tmp_path / "big.npz"
+    sc = Scenario().with_updates({"run.duration": 1.0, "crowd.pedestrians": 1e6})
+    mjbridge.simulate(sc).save(path)
+    out = tmp_path / "big.gif"
+    rc = main(["render", str(path), "--members", "--out", str(out), "--fps", "2",
+               "--no-progress"])
+    assert_clean(rc, capsys.readouterr().err, "--members", str(MAX_FIGURES))
     assert not out.exists()
