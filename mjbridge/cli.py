@@ -286,7 +286,9 @@ def _cmd_presets(args) -> int:
 def _cmd_reproduce(args) -> int:
     from mjbridge import experiments
     from mjbridge.files import check_folder, check_output
+    from mjbridge.limits import check_jobs
 
+    check_jobs(args.jobs)
     check_folder(args.out, what="--out")
     if args.report is not None:
         check_output(args.report, (".md",), "report", option="--report")

@@ -167,6 +167,11 @@ def check_folder(folder: str | Path, *, what: str, make_parents: bool = True) ->
         raise OutputError(f"{what} ({folder}) does not exist")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise OutputError(f"{what} ({probe}) is not writable")
+    try:  # a real file: permission bits do not bind root, and /proc or a read-only mount refuse
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        raise OutputError(f"{what} ({probe}) is not writable: {exc.strerror or exc}") from None
     return folder
 
 

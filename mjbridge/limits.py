@@ -12,7 +12,8 @@ Limits:
   number of bytes in the environment variable ``MJBRIDGE_MAX_MEMORY``;
 * video frames: ``MAX_FRAMES`` (about 55 minutes at 30 frames per second);
 * sweep points: ``MAX_POINTS`` per sweep file;
-* figures drawn in a rendered frame: ``MAX_FIGURES`` (walkers or members).
+* figures drawn in a rendered frame: ``MAX_FIGURES`` (walkers or members);
+* worker processes: ``MAX_JOBS`` (``--jobs``, ``local:N``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ MAX_POINTS = 100_000  # points of one sweep (each is a simulation and a file in 
 # Figures of one rendered frame: ten times the Millennium Bridge's opening-day crowd (~2000); a
 # frame's cost grows with them (about 0.04 ms each: 1e6 members took 38 s a frame).
 MAX_FIGURES = 20_000
+MAX_JOBS = 256  # worker processes of one command (each holds a Python and its arrays)
 MEMORY_FRACTION = 0.8  # share of the available memory one request may use
 _GROUP_BYTES = {"analytic": 64 * 2**10, "accurate": 64 * 2**10, "mujoco": 2**20}  # per biped
 
@@ -143,3 +145,15 @@ def check_count(count: float, limit: int, what: str, setting: str) -> int:
         shown = f"{count:.4g}" if math.isfinite(count) else str(count)
         raise LimitError(f"{what}: {setting} gives {shown}, more than the limit of {limit}")
     return int(count)
+
+
+def check_jobs(jobs, setting: str = "--jobs") -> int:
+    """Refuse a number of worker processes that is not a whole number from 1 to ``MAX_JOBS``.
+
+    Raises:
+        LimitError: ``jobs`` is not an int, is below 1 or above ``MAX_JOBS``.
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= MAX_JOBS:
+        raise LimitError(f"{setting} must be a whole number of worker processes from 1 to "
+                         f"{MAX_JOBS}, got {jobs!r}")
+    return jobs

@@ -494,6 +494,9 @@ def load_table(path: str | Path):
 
 # --------------------------------------------------------------------------- command line
 def _cmd_sweep(args) -> int:
+    from mjbridge.limits import check_jobs
+
+    check_jobs(args.jobs)
     stats = SweepStats()
     run_file(args.file, jobs=args.jobs, scheduler=args.scheduler, retries=args.retries,
              retry_failed=args.retry_failed, progress=not args.no_progress, stats=stats)

@@ -47,6 +47,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mjbridge.errors import MjbridgeError
+from mjbridge.limits import check_jobs
 
 
 class SweepError(MjbridgeError):
@@ -233,6 +234,7 @@ def parse_scheduler(scheduler: str | None) -> tuple[str, int | str | None]:
             raise SweepError(f"scheduler {scheduler!r}: expected local:N with N workers") from None
         if n < 1:
             raise SweepError(f"scheduler {scheduler!r}: need at least one worker")
+        check_jobs(n, f"scheduler {scheduler!r}: N")
         return "local", n
     if "://" in scheduler:
         return "address", scheduler
@@ -273,6 +275,7 @@ def run_sweep(name: str, worker: Callable[[dict], dict], points: Sequence[dict],
     """
     if on_error not in ("raise", "record"):
         raise SweepError(f"on_error must be 'raise' or 'record', not {on_error!r}")
+    check_jobs(jobs, "jobs")
     backend, arg = parse_scheduler(scheduler)
     stats = stats if stats is not None else SweepStats()
     results: list[dict | None] = [None] * len(points)
