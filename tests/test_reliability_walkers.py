@@ -205,3 +205,43 @@ def test_members_drawn_limited(tmp_path, capsys):
                "--no-progress"])
     assert_clean(rc, capsys.readouterr().err, "--members", str(MAX_FIGURES))
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ sweeps over walkers
+WALKER_SWEEP = """
+[sweep]
+name = "w"
+measures = ["bridge_rms", "onset_pedestrians", "onset_time", "pedestrians_final"]
+store = "store"
+
+[set]
+"run.duration" = 2.0
+"run.sample_interval" = 0.5
+
+[grid]
+"walkers.ramp" = [[1, 1, 0.5], [2, 0, 1.0]]
+"""
+
+
+@pytest.mark.parametrize("bad", [-5.0, math.inf, -math.inf, "abc", [1], True, {"a": 1}])
+def test_stored_walker_measures_out_of_range_recomputed(bad, tmp_path, capsys):
+    """A stored crowd size or onset instant that is negative, infinite or not a number is
+    computed again, never used."""
+    from mjbridge.experiments.declarative import load_spec, measure_point
+    from mjbridge.experiments.sweep import point_key
+
+    path = tmp_path / "sw.toml"
+    path.write_text(WALKER_SWEEP)
+    assert main(["sweep", str(path), "--no-progress"]) == 0
+    spec = load_spec(path)
+    files = [spec.store / spec.name / f"{point_key(measure_point, p)}.json"
+             for p in spec.points()]
+    good = json.loads(files[0].read_text())
+    assert good["result"]["pedestrians_final"] == 4.0  # 1 at t = 0, one at 0.5, 1.0, 1.5
+    for key in ("onset_pedestrians", "pedestrians_final", "onset_time"):
+        files[0].write_text(json.dumps({**good, "result": {**good["result"], key: bad}}))
+        capsys.readouterr()
+        assert main(["sweep", str(path), "--no-progress"]) == 0
+        out = capsys.readouterr().out
+        assert "computed 1," in out and "not valid" in out and key in out, out
+        assert json.loads(files[0].read_text()) == good

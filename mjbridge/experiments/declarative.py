@@ -364,6 +364,9 @@ def _is_fall(v: Any) -> bool:
             and _is_whole(v["biped"]) and _is_number(v["time"]) and isinstance(v["reason"], str))
 
 
+_COUNTS_AND_TIMES = ("onset_pedestrians", "pedestrians_final", "onset_time", "end_time")
+
+
 def _valid_measure(name: str, v: Any) -> bool:
     """Whether ``v`` has the type :func:`measure_point` gives measure ``name``."""
     from mjbridge.analysis.measures import REGIMES
@@ -372,6 +375,8 @@ def _valid_measure(name: str, v: Any) -> bool:
         return v in REGIMES
     if name in ("footsteps", "step_width.steps"):
         return _is_whole(v)
+    if name in _COUNTS_AND_TIMES:  # a crowd size or an instant: >= 0 and finite (NaN: none)
+        return v is None or (_is_number(v) and (math.isnan(v) or 0 <= v < math.inf))
     if name == "orbit_peaks":
         return isinstance(v, list) and all(_is_number(x) and x is not None for x in v)
     if name == "fallen":
