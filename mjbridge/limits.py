@@ -13,7 +13,8 @@ Limits:
 * video frames: ``MAX_FRAMES`` (about 55 minutes at 30 frames per second);
 * sweep points: ``MAX_POINTS`` per sweep file;
 * figures drawn in a rendered frame: ``MAX_FIGURES`` (walkers or members);
-* worker processes: ``MAX_JOBS`` (``--jobs``, ``local:N``).
+* worker processes: ``MAX_JOBS`` (``--jobs``, ``local:N``);
+* work of one run: ``MAX_BIPED_STEPS``, simulated bipeds times integration steps.
 """
 
 from __future__ import annotations
@@ -28,6 +29,10 @@ MAX_POINTS = 100_000  # points of one sweep (each is a simulation and a file in 
 # Figures of one rendered frame: ten times the Millennium Bridge's opening-day crowd (~2000); a
 # frame's cost grows with them (about 0.04 ms each: 1e6 members took 38 s a frame).
 MAX_FIGURES = 20_000
+# Bipeds x integration steps of one run: about an hour on the analytic engine's crowd path (6 us
+# per walker per time unit at timestep 0.01, i.e. 0.06 us per biped-step: benchmarks/README.md);
+# 2000 walkers over 1500 time units are 3e8. The MuJoCo engine is slower still.
+MAX_BIPED_STEPS = 6e10
 MAX_JOBS = 256  # worker processes of one command (each holds a Python and its arrays)
 MEMORY_FRACTION = 0.8  # share of the available memory one request may use
 _GROUP_BYTES = {"analytic": 64 * 2**10, "accurate": 64 * 2**10, "mujoco": 2**20}  # per biped
@@ -126,6 +131,11 @@ def check_run(scenario) -> None:
                  f"{_crowd_setting(scenario)}, run.duration = {run.duration:g}, "
                  f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples; "
                  "a coarser run.sample_interval needs less")
+    work = bipeds(scenario) * run.duration / run.timestep
+    if work > MAX_BIPED_STEPS:
+        raise LimitError(f"the run would take {work:.3g} biped integration steps, more than the "
+                         f"{MAX_BIPED_STEPS:g} allowed (about an hour; {_crowd_setting(scenario)}"
+                         f" x run.duration {run.duration:g} / run.timestep {run.timestep:g})")
 
 
 def _crowd_setting(scenario) -> str:

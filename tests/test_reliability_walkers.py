@@ -245,3 +245,20 @@ def test_stored_walker_measures_out_of_range_recomputed(bad, tmp_path, capsys):
         out = capsys.readouterr().out
         assert "computed 1," in out and "not valid" in out and key in out, out
         assert json.loads(files[0].read_text()) == good
+
+
+def test_run_work_limited_before_starting(monkeypatch, capsys):
+    """A crowd that fits in memory but would take hours (1e5 walkers x 1e6 steps = 1e11
+    biped-steps against MAX_BIPED_STEPS) is refused before it starts; 2000 walkers over 1500
+    time units (3e8) are not."""
+    from mjbridge.limits import MAX_BIPED_STEPS, bipeds, check_run
+
+    monkeypatch.setenv("MJBRIDGE_MAX_MEMORY", str(10**14))
+    _no_allocation(monkeypatch)
+    rc = main(["simulate", "--ramp", "100000,0,1", "--duration", "10000",
+               "--sample-interval", "100", "--no-progress"])
+    assert_clean(rc, capsys.readouterr().err, "biped integration steps", "walkers.ramp")
+    arup = Scenario().with_updates({"walkers.ramp": [2000, 0, 1.0], "run.duration": 1500.0,
+                                    "run.sample_interval": 1.0})
+    assert bipeds(arup) * 1500.0 / arup.run.timestep < MAX_BIPED_STEPS
+    check_run(arup)
