@@ -14,7 +14,8 @@ Limits:
 * sweep points: ``MAX_POINTS`` per sweep file;
 * figures drawn in a rendered frame: ``MAX_FIGURES`` (walkers or members);
 * worker processes: ``MAX_JOBS`` (``--jobs``, ``local:N``);
-* work of one run: ``MAX_BIPED_STEPS``, simulated bipeds times integration steps.
+* time of one run: ``MAX_RUN_SECONDS``, estimated by :func:`run_seconds` from the bipeds, the
+  integration steps and the engine.
 """
 
 from __future__ import annotations
@@ -29,10 +30,13 @@ MAX_POINTS = 100_000  # points of one sweep (each is a simulation and a file in 
 # Figures of one rendered frame: ten times the Millennium Bridge's opening-day crowd (~2000); a
 # frame's cost grows with them (about 0.04 ms each: 1e6 members took 38 s a frame).
 MAX_FIGURES = 20_000
-# Bipeds x integration steps of one run: about an hour on the analytic engine's crowd path (6 us
-# per walker per time unit at timestep 0.01, i.e. 0.06 us per biped-step: benchmarks/README.md);
-# 2000 walkers over 1500 time units are 3e8. The MuJoCo engine is slower still.
-MAX_BIPED_STEPS = 6e10
+MAX_RUN_SECONDS = 3600.0  # estimated time of one run (run_seconds)
+# Cost of one biped's integration step (benchmarks/README.md, h = 0.01): the analytic engine's
+# crowd path 6 us per walker per time unit, i.e. 0.06 us a step, whatever the crowd; the MuJoCo
+# engine's grows with the crowd, about 0.5 us a step per biped on the deck (ramp runs: 625 us per
+# walker per time unit at ~7 walkers, 3204 at ~60).
+_STEP_SECONDS = {"analytic": 6e-8, "accurate": 6e-8}
+_MUJOCO_STEP_SECONDS_PER_BIPED = 5e-7
 MAX_JOBS = 256  # worker processes of one command (each holds a Python and its arrays)
 MEMORY_FRACTION = 0.8  # share of the available memory one request may use
 _GROUP_BYTES = {"analytic": 64 * 2**10, "accurate": 64 * 2**10, "mujoco": 2**20}  # per biped
@@ -131,11 +135,22 @@ def check_run(scenario) -> None:
                  f"{_crowd_setting(scenario)}, run.duration = {run.duration:g}, "
                  f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples; "
                  "a coarser run.sample_interval needs less")
-    work = bipeds(scenario) * run.duration / run.timestep
-    if work > MAX_BIPED_STEPS:
-        raise LimitError(f"the run would take {work:.3g} biped integration steps, more than the "
-                         f"{MAX_BIPED_STEPS:g} allowed (about an hour; {_crowd_setting(scenario)}"
-                         f" x run.duration {run.duration:g} / run.timestep {run.timestep:g})")
+    seconds = run_seconds(scenario)
+    if seconds > MAX_RUN_SECONDS:
+        raise LimitError(f"the run would take about {seconds / 3600:.3g} hours, more than the "
+                         f"{MAX_RUN_SECONDS / 3600:g} allowed ({_crowd_setting(scenario)}, "
+                         f"run.duration = {run.duration:g}, run.timestep = {run.timestep:g}, "
+                         f"{run.engine} engine)")
+
+
+def run_seconds(scenario) -> float:
+    """Estimated time of simulating ``scenario`` [s]: bipeds x integration steps x the engine's
+    cost of one biped's step (``_STEP_SECONDS``; the MuJoCo engine's grows with the bipeds)."""
+    p = bipeds(scenario)
+    run = scenario.run
+    per_step = (_MUJOCO_STEP_SECONDS_PER_BIPED * p if run.engine == "mujoco"
+                else _STEP_SECONDS.get(run.engine, _STEP_SECONDS["analytic"]))
+    return p * run.duration / run.timestep * per_step
 
 
 def _crowd_setting(scenario) -> str:

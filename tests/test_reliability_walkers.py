@@ -247,18 +247,30 @@ def test_stored_walker_measures_out_of_range_recomputed(bad, tmp_path, capsys):
         assert json.loads(files[0].read_text()) == good
 
 
-def test_run_work_limited_before_starting(monkeypatch, capsys):
-    """A crowd that fits in memory but would take hours (1e5 walkers x 1e6 steps = 1e11
-    biped-steps against MAX_BIPED_STEPS) is refused before it starts; 2000 walkers over 1500
-    time units (3e8) are not."""
-    from mjbridge.limits import MAX_BIPED_STEPS, bipeds, check_run
-
+@pytest.mark.parametrize("args", [
+    ["--ramp", "100000,0,1", "--duration", "10000", "--sample-interval", "100"],
+    ["--engine", "mujoco", "--ramp", "50,10,150", "--duration", "40000", "--sample-interval", "10"],
+    ["--engine", "mujoco", "--ramp", "1,1,0.01", "--duration", "100"],
+])
+def test_run_time_limited_before_starting(args, monkeypatch, capsys):
+    """A crowd that fits in memory but would run for hours (1e5 walkers x 1e6 steps on the
+    analytic engine; hundreds to thousands of walkers on the MuJoCo engine, whose step grows
+    with the crowd) is refused before it starts."""
     monkeypatch.setenv("MJBRIDGE_MAX_MEMORY", str(10**14))
     _no_allocation(monkeypatch)
-    rc = main(["simulate", "--ramp", "100000,0,1", "--duration", "10000",
-               "--sample-interval", "100", "--no-progress"])
-    assert_clean(rc, capsys.readouterr().err, "biped integration steps", "walkers.ramp")
+    rc = main(["simulate", *args, "--no-progress"])
+    assert_clean(rc, capsys.readouterr().err, "hours", "walkers.ramp")
+
+
+def test_run_time_estimate_admits_the_stated_runs():
+    """The runs the benchmarks and README state fit: 2000 walkers over 1500 time units on the
+    analytic engine (measured 23.5 s), and the MuJoCo ramp 20,10,10 over 100 (20.8 s)."""
+    from mjbridge.limits import MAX_RUN_SECONDS, check_run, run_seconds
+
     arup = Scenario().with_updates({"walkers.ramp": [2000, 0, 1.0], "run.duration": 1500.0,
                                     "run.sample_interval": 1.0})
-    assert bipeds(arup) * 1500.0 / arup.run.timestep < MAX_BIPED_STEPS
-    check_run(arup)
+    ramp = Scenario().with_updates({"walkers.ramp": [20, 10, 10.0], "run.duration": 100.0,
+                                    "run.engine": "mujoco"})
+    for sc, measured in ((arup, 23.5), (ramp, 20.8)):
+        check_run(sc)
+        assert measured / 3 < run_seconds(sc) < 10 * measured < MAX_RUN_SECONDS
