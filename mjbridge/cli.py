@@ -149,6 +149,11 @@ def scenario_from_args(args: argparse.Namespace):
         if getattr(args, "groups", None) is not None:
             raise ScenarioError("--groups has no meaning for individual walkers (--ramp, "
                                 "--individual or a [walkers] schedule): each walker is a biped")
+        scheduled = (bool(base.walkers.ramp or base.walkers.arrivals)
+                     or getattr(args, "ramp", None) is not None)
+        if scheduled and "crowd.pedestrians" in updates:
+            raise ScenarioError("--pedestrians has no meaning with a walker schedule (--ramp, "
+                                "walkers.ramp or walkers.arrivals): the schedule gives the crowd")
         if "crowd.frequency_sd" in updates:
             updates["walkers.frequency_sd"] = updates.pop("crowd.frequency_sd")
     n = updates.get("crowd.pedestrians")

@@ -48,6 +48,7 @@ def test_bad_ramps_refused_before_allocating(ramp, named, monkeypatch, capsys):
 
 @pytest.mark.parametrize("args,named", [
     (["--ramp", "2,1,1", "--groups", "1"], "--groups"),
+    (["--ramp", "2,1,1", "--pedestrians", "500"], "--pedestrians"),
     (["--individual", "--pedestrians", "3", "--groups", "3"], "--groups"),
     (["--individual", "--pedestrians", "2.5"], "whole number"),
     (["--individual", "--pedestrians", "0"], "crowd.pedestrians"),
