@@ -7,6 +7,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -275,3 +280,40 @@ def test_run_time_estimate_admits_the_stated_runs():
     for sc, measured in ((arup, 23.5), (ramp, 20.8)):
         check_run(sc)
         assert measured / 3 < run_seconds(sc) < 10 * measured < MAX_RUN_SECONDS
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+@pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_interrupted_arup_leaves_no_files_or_workers(sig, code, tmp_path):
+    """``reproduce arup --jobs 2`` interrupted while its workers run: the signal's exit code,
+    no figure or data file at --out, no partial file, no claim and no worker left."""
+    from tests.test_reliability_sweeps import _alive, _children
+
+    out = tmp_path / "rep"
+    proc = subprocess.Popen([sys.executable, "-m", "mjbridge.cli", "reproduce", "arup",
+                             "--quick", "--jobs", "2", "--out", str(out), "--no-progress"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        workers: list[int] = []
+        deadline = time.time() + 60
+        while time.time() < deadline and len(workers) < 2:
+            time.sleep(0.2)
+            workers = [c for c in _children(proc.pid)
+                       if b"multiprocessing" in Path(f"/proc/{c}/cmdline").read_bytes()
+                       and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
+        assert len(workers) == 2, "the experiment did not start two workers"
+        everyone = _children(proc.pid)
+        proc.send_signal(sig)
+        proc.wait(timeout=30)
+        deadline = time.time() + 10
+        while time.time() < deadline and any(_alive(c) for c in everyone):
+            time.sleep(0.2)
+        assert not [c for c in everyone if _alive(c)]
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == code
+    left = [p.name for p in out.rglob("*") if p.is_file()]
+    assert not [n for n in left if n.startswith("arup.") or ".part" in n or n.endswith(".claim")
+                or n.startswith(".")], left
