@@ -529,8 +529,8 @@ def draw_walkers(scenario: Scenario, rng: np.random.Generator) -> tuple[CrowdMod
             gaits.append(nominal_gait(float(speeds[k]), float(freqs[k])))
         except GaitError as exc:
             raise GaitError(f"walker {k} (step frequency {freqs[k]:.4g}, speed "
-                            f"{speeds[k]:.4g}, drawn with walkers.frequency_sd and "
-                            f"walkers.speed_sd): {exc}") from None
+                            f"{speeds[k]:.4g}: biped.step_frequency and biped.speed drawn "
+                            f"with walkers.frequency_sd and walkers.speed_sd): {exc}") from None
     gait = np.stack([gait_row(g, scenario.controller.measure_at) for g in gaits])
     lanes = lane_lines(n, scenario.crowd.lane_spacing)
     model = CrowdModel(mass=masses, line_x=lanes, gait=gait,
