@@ -14,8 +14,9 @@ Limits:
 * sweep points: ``MAX_POINTS`` per sweep file;
 * figures drawn in a rendered frame: ``MAX_FIGURES`` (walkers or members);
 * worker processes: ``MAX_JOBS`` (``--jobs``, ``local:N``);
-* time of one run: ``MAX_RUN_SECONDS``, estimated by :func:`run_seconds` from the bipeds, the
-  integration steps and the engine.
+* time of one run: :func:`run_seconds_budget`, ``MAX_RUN_SECONDS`` or the number of seconds in
+  the environment variable ``MJBRIDGE_MAX_RUN_SECONDS``, against :func:`run_seconds`, estimated
+  from the bipeds, the integration steps and the engine.
 """
 
 from __future__ import annotations
@@ -60,19 +61,32 @@ def _available_bytes() -> int:
         return 2**33
 
 
+def _env_limit(name: str, unit: str) -> float | None:
+    """A positive limit set in the environment variable ``name``, or None when unset."""
+    text = os.environ.get(name)
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise LimitError(f"{name} must be a number of {unit}, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise LimitError(f"{name} must be a positive number of {unit}, got {text!r}")
+    return value
+
+
 def memory_budget() -> int:
     """Bytes one request may allocate (see the module docstring)."""
-    text = os.environ.get("MJBRIDGE_MAX_MEMORY")
-    if text:
-        try:
-            value = int(float(text))
-        except ValueError:
-            raise LimitError(f"MJBRIDGE_MAX_MEMORY must be a number of bytes, got {text!r}") \
-                from None
-        if value <= 0:
-            raise LimitError(f"MJBRIDGE_MAX_MEMORY must be positive, got {text!r}")
-        return value
+    value = _env_limit("MJBRIDGE_MAX_MEMORY", "bytes")
+    if value is not None:
+        return int(value)
     return int(MEMORY_FRACTION * _available_bytes())
+
+
+def run_seconds_budget() -> float:
+    """Estimated seconds one run may take: ``MJBRIDGE_MAX_RUN_SECONDS`` or ``MAX_RUN_SECONDS``."""
+    value = _env_limit("MJBRIDGE_MAX_RUN_SECONDS", "seconds")
+    return MAX_RUN_SECONDS if value is None else value
 
 
 def _human(n: float) -> str:
@@ -136,11 +150,12 @@ def check_run(scenario) -> None:
                  f"run.sample_interval = {run.sample_interval:g}: {samples(scenario)} samples; "
                  "a coarser run.sample_interval needs less")
     seconds = run_seconds(scenario)
-    if seconds > MAX_RUN_SECONDS:
+    allowed = run_seconds_budget()
+    if seconds > allowed:
         raise LimitError(f"the run would take about {seconds / 3600:.3g} hours, more than the "
-                         f"{MAX_RUN_SECONDS / 3600:g} allowed ({_crowd_setting(scenario)}, "
+                         f"{allowed / 3600:.3g} allowed ({_crowd_setting(scenario)}, "
                          f"run.duration = {run.duration:g}, run.timestep = {run.timestep:g}, "
-                         f"{run.engine} engine)")
+                         f"{run.engine} engine; MJBRIDGE_MAX_RUN_SECONDS raises the limit)")
 
 
 def run_seconds(scenario) -> float:

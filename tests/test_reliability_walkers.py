@@ -282,6 +282,25 @@ def test_run_time_estimate_admits_the_stated_runs():
         assert measured / 3 < run_seconds(sc) < 10 * measured < MAX_RUN_SECONDS
 
 
+def test_run_time_limit_from_the_environment(monkeypatch, capsys):
+    """MJBRIDGE_MAX_RUN_SECONDS replaces the hour: lowered it refuses a short run, raised it
+    admits the 1e5-walker run refused above; a bad value is one line too."""
+    from mjbridge.limits import check_run, run_seconds
+
+    long = Scenario().with_updates({"walkers.ramp": [100000, 0, 1.0], "run.duration": 10000.0,
+                                    "run.sample_interval": 100.0})
+    monkeypatch.setenv("MJBRIDGE_MAX_MEMORY", str(10**14))
+    monkeypatch.setenv("MJBRIDGE_MAX_RUN_SECONDS", repr(2 * run_seconds(long)))
+    check_run(long)
+    monkeypatch.setenv("MJBRIDGE_MAX_RUN_SECONDS", "1e-6")
+    assert_clean(main(["simulate", "--duration", "5", "--no-progress"]),
+                 capsys.readouterr().err, "hours", "MJBRIDGE_MAX_RUN_SECONDS")
+    for bad in ("abc", "-5", "nan", "inf"):
+        monkeypatch.setenv("MJBRIDGE_MAX_RUN_SECONDS", bad)
+        assert_clean(main(["simulate", "--duration", "5", "--no-progress"]),
+                     capsys.readouterr().err, "MJBRIDGE_MAX_RUN_SECONDS")
+
+
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_interrupted_arup_leaves_no_files_or_workers(sig, code, tmp_path):
