@@ -129,6 +129,11 @@ def test_failed_point_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["failed"] == 4
 
 
+def _stored(store):
+    """The point files of a store (not the hidden partial file of a write cut short)."""
+    return [p for p in store.glob("*.json") if not p.name.startswith(".")]
+
+
 def test_kill_midway_and_resume_loses_and_recomputes_nothing(tmp_path):
     # 8 points of ~0.4 s each on 2 local processes; the sweep process group is killed with
     # SIGKILL once some points are stored.
@@ -141,14 +146,14 @@ def test_kill_midway_and_resume_loses_and_recomputes_nothing(tmp_path):
     deadline = time.monotonic() + 120
     try:
         while time.monotonic() < deadline and proc.poll() is None:
-            if len(list(store.glob("*.json"))) >= 2:
+            if len(_stored(store)) >= 2:
                 break
             time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    before = {p.name: (p.stat().st_mtime_ns, p.read_text()) for p in store.glob("*.json")}
+    before = {p.name: (p.stat().st_mtime_ns, p.read_text()) for p in _stored(store)}
     assert 2 <= len(before) < 8, "kill the sweep while it runs"
     assert not list(store.glob("*.error.json"))
     assert status(path)["done"] == len(before)
