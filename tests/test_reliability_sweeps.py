@@ -172,6 +172,19 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+def pool_workers(pid: int, count: int, timeout: float = 60.0) -> list[int]:
+    """The multiprocessing workers among the descendants of ``pid``, once ``count`` have started
+    (or when ``timeout`` seconds have passed)."""
+    workers: list[int] = []
+    deadline = time.time() + timeout
+    while time.time() < deadline and len(workers) < count:
+        time.sleep(0.2)
+        workers = [c for c in _children(pid)
+                   if b"multiprocessing" in Path(f"/proc/{c}/cmdline").read_bytes()
+                   and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
+    return workers
+
+
 @pytest.mark.parametrize("backend,sig", [("--jobs=2", signal.SIGKILL),
                                          ("--jobs=2", signal.SIGTERM),
                                          ("--scheduler=local:2", signal.SIGKILL)])
@@ -181,13 +194,7 @@ def test_killed_sweep_leaves_no_workers(tmp_path, backend, sig):
                              backend, "--no-progress"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        workers: list[int] = []
-        deadline = time.time() + 60
-        while time.time() < deadline and len(workers) < 2:
-            time.sleep(0.2)
-            workers = [c for c in _children(proc.pid)
-                       if b"multiprocessing" in Path(f"/proc/{c}/cmdline").read_bytes()
-                       and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
+        workers = pool_workers(proc.pid, 2)
         assert len(workers) == 2, "the sweep did not start two workers"
         time.sleep(1.0)  # the workers are computing
         everyone = _children(proc.pid)  # workers, Dask's or multiprocessing's helpers

@@ -306,7 +306,7 @@ def test_run_time_limit_from_the_environment(monkeypatch, capsys):
 def test_interrupted_arup_leaves_no_files_or_workers(sig, code, tmp_path):
     """``reproduce arup --jobs 2`` interrupted while its workers run: the signal's exit code,
     no figure or data file at --out, no partial file, no claim and no worker left."""
-    from tests.test_reliability_sweeps import _alive, _children
+    from tests.test_reliability_sweeps import _alive, _children, pool_workers
 
     out = tmp_path / "rep"
     proc = subprocess.Popen([sys.executable, "-m", "mjbridge.cli", "reproduce", "arup",
@@ -314,14 +314,7 @@ def test_interrupted_arup_leaves_no_files_or_workers(sig, code, tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        workers: list[int] = []
-        deadline = time.time() + 60
-        while time.time() < deadline and len(workers) < 2:
-            time.sleep(0.2)
-            workers = [c for c in _children(proc.pid)
-                       if b"multiprocessing" in Path(f"/proc/{c}/cmdline").read_bytes()
-                       and b"resource_tracker" not in Path(f"/proc/{c}/cmdline").read_bytes()]
-        assert len(workers) == 2, "the experiment did not start two workers"
+        assert len(pool_workers(proc.pid, 2)) == 2, "the experiment did not start two workers"
         everyone = _children(proc.pid)
         proc.send_signal(sig)
         proc.wait(timeout=30)
