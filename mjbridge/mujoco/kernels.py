@@ -328,15 +328,21 @@ def finish_accepted(f, fd, tol):
     return f > 0.0 and (f <= 1e-15 or f <= fd * tol)
 
 
-@intrinsic
-def _as_pointer(typingctx, address):
-    """An int64 address as a ``float64*`` (for :func:`numba.carray`)."""
-    sig = types.CPointer(types.float64)(types.int64)
+def pointer_cast(dtype):
+    """A compiled cast of an int64 address to a ``dtype*`` (for :func:`numba.carray`)."""
+    pointer = types.CPointer(dtype)
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    @intrinsic
+    def cast(typingctx, address):
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(pointer))
 
-    return sig, codegen
+        return pointer(types.int64), codegen
+
+    return cast
+
+
+_as_pointer = pointer_cast(types.float64)  # address -> float64*
 
 
 # Slots of the address table: MjData / MjModel arrays, then this module's own buffers.

@@ -151,26 +151,8 @@ def _load_i64(typingctx, address):
     return sig, codegen
 
 
-@intrinsic
-def _as_i32_pointer(typingctx, address):
-    """An int64 address as an ``int32*`` (for :func:`numba.carray`)."""
-    sig = types.CPointer(types.int32)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
-
-    return sig, codegen
-
-
-@intrinsic
-def as_i64_pointer(typingctx, address):
-    """An int64 address as an ``int64*`` (for :func:`numba.carray`)."""
-    sig = types.CPointer(types.int64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-
-    return sig, codegen
+_as_i32_pointer = kn.pointer_cast(types.int32)  # address -> int32*
+as_i64_pointer = kn.pointer_cast(types.int64)  # address -> int64*
 
 
 @_jit
