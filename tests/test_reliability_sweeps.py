@@ -172,6 +172,14 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+def still_alive(pids: list[int], timeout: float = 10.0) -> list[int]:
+    """Those of ``pids`` still running after up to ``timeout`` seconds of waiting for them."""
+    deadline = time.time() + timeout
+    while time.time() < deadline and any(_alive(p) for p in pids):
+        time.sleep(0.2)
+    return [p for p in pids if _alive(p)]
+
+
 def pool_workers(pid: int, count: int, timeout: float = 60.0) -> list[int]:
     """The multiprocessing workers among the descendants of ``pid``, once ``count`` have started
     (or when ``timeout`` seconds have passed)."""
@@ -200,14 +208,8 @@ def test_killed_sweep_leaves_no_workers(tmp_path, backend, sig):
         everyone = _children(proc.pid)  # workers, Dask's or multiprocessing's helpers
         proc.send_signal(sig)
         proc.wait(timeout=30)
-        deadline = time.time() + 10
-        while time.time() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.2)
-        assert not any(_alive(w) for w in workers)
-        deadline = time.time() + 10
-        while time.time() < deadline and any(_alive(c) for c in everyone):
-            time.sleep(0.2)
-        assert not [c for c in everyone if _alive(c)]
+        assert not still_alive(workers)
+        assert not still_alive(everyone)
     finally:
         proc.kill()
         proc.wait()

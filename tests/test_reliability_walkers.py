@@ -10,7 +10,6 @@ import math
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -306,7 +305,7 @@ def test_run_time_limit_from_the_environment(monkeypatch, capsys):
 def test_interrupted_arup_leaves_no_files_or_workers(sig, code, tmp_path):
     """``reproduce arup --jobs 2`` interrupted while its workers run: the signal's exit code,
     no figure or data file at --out, no partial file, no claim and no worker left."""
-    from tests.test_reliability_sweeps import _alive, _children, pool_workers
+    from tests.test_reliability_sweeps import _children, pool_workers, still_alive
 
     out = tmp_path / "rep"
     proc = subprocess.Popen([sys.executable, "-m", "mjbridge.cli", "reproduce", "arup",
@@ -318,10 +317,7 @@ def test_interrupted_arup_leaves_no_files_or_workers(sig, code, tmp_path):
         everyone = _children(proc.pid)
         proc.send_signal(sig)
         proc.wait(timeout=30)
-        deadline = time.time() + 10
-        while time.time() < deadline and any(_alive(c) for c in everyone):
-            time.sleep(0.2)
-        assert not [c for c in everyone if _alive(c)]
+        assert not still_alive(everyone)
     finally:
         proc.kill()
         proc.wait()
