@@ -223,7 +223,12 @@ class Crowd:
         self.due = np.zeros(self.p, dtype=np.int64)
         self.qvel_save = np.empty(self.m.nv)
         lib = native.bind() if USE_NATIVE else None
-        self.jumps = jumps.Jumps(self.m, self.d, lib)
+        # The deck's dofs, the only ones the walkers' rows share: the projections are solved
+        # through them (jumps: every walker its own kinematic tree, M block-diagonal).
+        shared = [cmj.surface.dof] if cmj.surface.dof >= 0 else []
+        if self.deck is not None:
+            shared += [int(x) for x in self.deck.mode_dof]
+        self.jumps = jumps.Jumps(self.m, self.d, lib, shared)
         self.cand_rows = np.empty((2 * self.p + 1, 6))
         self.eq_active = self.d.eq_active  # (a view: MjData's buffers are fixed)
         self._subtree_com, self._subtree_linvel = self.d.subtree_com, self.d.subtree_linvel

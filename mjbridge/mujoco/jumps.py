@@ -12,16 +12,21 @@ possible (the plastic-impact map). For point-mass bipeds on a bridge it is the m
 Step cycle 2c; a richer body (more joints, an extended torso) uses the same code.
 
 The Jacobian rows are read from MuJoCo's sparse tendon Jacobian (``ten_J`` with the model's
-``ten_J_rownnz`` / ``ten_J_rowadr`` / ``ten_J_colind``), only for the tendons asked for
-(:func:`_rows`); ``M^-1 J^T`` comes from ``mj_solveM`` on those rows, and the small Gram system
-and the velocity update are compiled (:func:`_project`, :func:`_push`). Each map has this one
+``ten_J_rownnz`` / ``ten_J_rowadr`` / ``ten_J_colind``), only for the tendons asked for. The
+heel strike's Gram system is solved by blocks (:func:`_gather`, :func:`_solve_blocks`): M is
+block-diagonal over MuJoCo's kinematic trees, every walker is a tree of its own and the rows of
+different walkers meet only on the deck's dofs, so the solve is one small system per walker and
+one of the deck's size (a Schur complement on the deck), linear in the number of legs where the
+full Gram solve is cubic, and the same map (it differs from the full solve by rounding,
+``tests/test_mujoco_engine.py``). ``M^-1 J^T`` comes from ``mj_solveM``; the push-offs' rows are
+dense (:func:`_rows`, :func:`_push`: a few legs at a time). Each map has this one
 implementation, in :class:`Jumps`; where MuJoCo's library is bound (:mod:`.native`) the
 whole map is one compiled call, ``mj_solveM`` called by address.
 
 A body model's further constraints (e.g. a leg link pinned at its foot,
 :meth:`mjbridge.mujoco.bodies.BodyRuntime.extra_rows`) enter the same projection as extra
-Jacobian rows (``extra`` of :meth:`Jumps.project`): they are stacked under the legs' rows and the
-same compiled Gram solve zeroes all their rates.
+Jacobian rows (``extra`` of :meth:`Jumps.project`): they join their walker's block and their
+rates are zeroed with the legs'.
 
 Each function needs the position stage (``mj_fwdPosition``, or ``mj_forward``) to have run at the
 current positions, so that the tendon Jacobians and the factorized mass matrix are current.
@@ -36,7 +41,6 @@ import numpy as np
 from mjbridge import core
 from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco import native
-from mjbridge.mujoco.kernels import spd_solve
 
 _jit = numba.njit(cache=True, fastmath=False)
 
@@ -49,38 +53,6 @@ def _rows(ten_j, rownnz, rowadr, colind, tendons, out):
         t = tendons[i]
         for a in range(rowadr[t], rowadr[t] + rownnz[t]):
             out[i, colind[a]] = ten_j[a]
-
-
-@_jit
-def _project(jac, minv_jt, qvel, lam_out, rate_out):
-    """Heel-strike projection of ``qvel`` in place; False if the Gram matrix is not SPD.
-
-    Args:
-        jac: (k, nv) Jacobian rows J; minv_jt: (k, nv) rows of M^-1 J^T.
-        qvel: (nv,) velocities, updated in place.
-        lam_out, rate_out: (k,) outputs: ``(J M^-1 J^T)^-1 J qvel`` and ``J qvel``.
-    """
-    k, nv = jac.shape
-    gram = np.empty((k, k))
-    for i in range(k):
-        acc = 0.0
-        for c in range(nv):
-            acc += jac[i, c] * qvel[c]
-        rate_out[i] = acc
-        for j in range(k):
-            acc = 0.0
-            for c in range(nv):
-                acc += jac[i, c] * minv_jt[j, c]
-            gram[i, j] = acc
-    lam = spd_solve(gram, rate_out)
-    for i in range(k):
-        if not np.isfinite(lam[i]):
-            return False
-    for i in range(k):
-        lam_out[i] = lam[i]
-        for c in range(nv):
-            qvel[c] -= minv_jt[i, c] * lam[i]
-    return True
 
 
 @_jit
@@ -103,6 +75,304 @@ def _push(jac, minv_jt, qvel, impulse, before, after):
         after[i] = acc
 
 
+# ---------------------------------------------------------------- the projection by blocks
+# MuJoCo's mass matrix couples two dofs only inside one kinematic tree (a body under the world
+# and its descendants): M is block-diagonal over the trees. A crowd's trees are the deck's (the
+# bridge's slide, a span's modes) and each walker's own (its root's slides and joints; a span's
+# foot body on its slide), since the crowd's bodies hang under a static body of the world, not
+# under the deck. A leg (or tie, or a body model's pin) row touches its walker's trees and the
+# deck's. Rows that share a non-deck tree form one block b (a walker's rows); with J_b = [A_b,
+# B_b] (its columns on the walker's and on the deck's dofs), M_b the walker's and M_s the deck's
+# blocks of M:
+#
+#     J M^-1 J^T = D + B M_s^-1 B^T,   D = blockdiag_b(A_b M_b^-1 A_b^T),
+#
+# and the Gram solve G lam = r (r = J qdot) by the Woodbury identity is, on the deck's few dofs,
+#
+#     (M_s + B^T D^-1 B) mu = B^T D^-1 r,   lam = D^-1 (r - B mu),
+#
+# then dqdot = -M^-1 J^T lam blockwise (the walkers' dofs from M_b^-1 A_b^T, the deck's
+# -M_s^-1 B^T lam). It is the same map as the full Gram solve (exact algebra; the two differ by
+# rounding), at a cost linear in the rows (small solves per walker, one of the deck's size),
+# where the full one is cubic. M^-1 A_b^T of every block is one mj_solveM call per row slot:
+# rows of different blocks live on disjoint trees, so slot s carries row s of every block at
+# once (and the deck's unit vectors, for M_s^-1).
+
+# Layout of a structure table (Jumps.struct): nv, ntree, n_s, slots of the deck's unit
+# vectors, then tree of each dof (nv), index of each dof among the deck's dofs or -1 (nv), the
+# deck's dofs (n_s) and each one's slot (n_s).
+ST_NV, ST_NTREE, ST_NS, ST_NSLOT = range(4)
+ST_HEAD = 4
+
+
+def structure(model: mujoco.MjModel, shared) -> np.ndarray:
+    """The structure table of ``model`` whose dofs ``shared`` (the deck's) are the ones rows of
+    different walkers have in common: the deck is every dof of their trees."""
+    nv = model.nv
+    root = model.body_rootid[model.dof_bodyid] if nv else np.zeros(0, dtype=np.int64)
+    roots, tree = np.unique(root, return_inverse=True)
+    tree = tree.astype(np.int64).reshape(nv)
+    shared = np.asarray(shared, dtype=np.int64).reshape(-1)
+    deck_trees = np.unique(tree[shared]) if shared.size else np.zeros(0, dtype=np.int64)
+    sdof = np.flatnonzero(np.isin(tree, deck_trees)).astype(np.int64)
+    sidx = np.full(nv, -1, dtype=np.int64)
+    sidx[sdof] = np.arange(sdof.size)
+    sslot = np.zeros(sdof.size, dtype=np.int64)
+    for t in deck_trees:  # each deck tree's unit vectors in slots 0, 1, ...
+        members = np.flatnonzero(tree[sdof] == t)
+        sslot[members] = np.arange(members.size)
+    head = [nv, roots.size, sdof.size, int(sslot.max()) + 1 if sdof.size else 0]
+    return np.concatenate([np.array(head, dtype=np.int64), tree, sidx, sdof, sslot])
+
+
+@_jit
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@_jit
+def _gather(ten_j, rownnz, rowadr, colind, tendons, extra, st):
+    """The rows (tendons' from MuJoCo's sparse Jacobian, then ``extra``'s nonzeros) in one
+    sparse table, their blocks and slots, and the right-hand sides X (slots, nv) of the one
+    mj_solveM call: row s of every block on its own dofs, the deck's unit vectors."""
+    nv, ntree, ns, nslot_s = st[ST_NV], st[ST_NTREE], st[ST_NS], st[ST_NSLOT]
+    tree = st[ST_HEAD:ST_HEAD + nv]
+    sidx = st[ST_HEAD + nv:ST_HEAD + 2 * nv]
+    sdof = st[ST_HEAD + 2 * nv:ST_HEAD + 2 * nv + ns]
+    sslot = st[ST_HEAD + 2 * nv + ns:ST_HEAD + 2 * nv + 2 * ns]
+    k, e = tendons.shape[0], extra.shape[0]
+    n = k + e
+    ptr = np.empty(n + 1, dtype=np.int64)
+    ptr[0] = 0
+    for i in range(k):
+        ptr[i + 1] = ptr[i] + rownnz[tendons[i]]
+    for i in range(e):
+        count = 0
+        for c in range(nv):
+            if extra[i, c] != 0.0:
+                count += 1
+        ptr[k + i + 1] = ptr[k + i] + count
+    cols = np.empty(ptr[n], dtype=np.int64)
+    vals = np.empty(ptr[n])
+    for i in range(k):
+        t = tendons[i]
+        a0 = rowadr[t]
+        for a in range(rownnz[t]):
+            cols[ptr[i] + a] = colind[a0 + a]
+            vals[ptr[i] + a] = ten_j[a0 + a]
+    for i in range(e):
+        a = ptr[k + i]
+        for c in range(nv):
+            if extra[i, c] != 0.0:
+                cols[a] = c
+                vals[a] = extra[i, c]
+                a += 1
+    # blocks: rows joined through the walkers' (non-deck) trees they touch
+    parent = np.arange(n)
+    owner = np.full(ntree, -1, dtype=np.int64)
+    for i in range(n):
+        for a in range(ptr[i], ptr[i + 1]):
+            c = cols[a]
+            if sidx[c] >= 0:
+                continue
+            t = tree[c]
+            if owner[t] < 0:
+                owner[t] = i
+            else:
+                ra, rb = _find(parent, i), _find(parent, owner[t])
+                if ra != rb:
+                    parent[max(ra, rb)] = min(ra, rb)
+    blk = np.full(n, -1, dtype=np.int64)
+    slot = np.empty(n, dtype=np.int64)
+    size = np.zeros(n, dtype=np.int64)
+    nblk = 0
+    for i in range(n):
+        r = _find(parent, i)
+        if blk[r] < 0:
+            blk[r] = nblk
+            nblk += 1
+        b = blk[r]
+        blk[i] = b
+        slot[i] = size[b]
+        size[b] += 1
+    block_of_tree = np.full(ntree, -1, dtype=np.int64)
+    for t in range(ntree):
+        if owner[t] >= 0:
+            block_of_tree[t] = blk[owner[t]]
+    nslot = nslot_s
+    for b in range(nblk):
+        nslot = max(nslot, size[b])
+    x = np.zeros((nslot, nv))
+    for i in range(n):
+        for a in range(ptr[i], ptr[i + 1]):
+            c = cols[a]
+            if sidx[c] < 0:
+                x[slot[i], c] = vals[a]
+    for s in range(ns):
+        x[sslot[s], sdof[s]] = 1.0
+    return ptr, cols, vals, blk, slot, size[:nblk].copy(), block_of_tree, x
+
+
+@_jit
+def _cholesky_solve(a, b):
+    """``a^-1 b`` for a small SPD ``a`` (k, k) and b (k, r) by Cholesky (the lower triangle of
+    ``a`` read); None-free: a non-positive pivot gives NaNs, which the caller checks."""
+    k, r = b.shape
+    low = np.zeros((k, k))
+    for i in range(k):
+        for j in range(i + 1):
+            acc = a[i, j]
+            for m in range(j):
+                acc -= low[i, m] * low[j, m]
+            if i == j:
+                low[i, i] = np.sqrt(acc) if acc > 0.0 else np.nan
+            else:
+                low[i, j] = acc / low[j, j]
+    x = np.empty((k, r))
+    for q in range(r):
+        y = np.empty(k)
+        for i in range(k):
+            acc = b[i, q]
+            for m in range(i):
+                acc -= low[i, m] * y[m]
+            y[i] = acc / low[i, i]
+        for i in range(k - 1, -1, -1):
+            acc = y[i]
+            for m in range(i + 1, k):
+                acc -= low[m, i] * x[m, q]
+            x[i, q] = acc / low[i, i]
+    return x
+
+
+@_jit
+def _solve_blocks(ptr, cols, vals, blk, slot, size, block_of_tree, y, st, qvel, lam_out,
+                  rate_out):
+    """The projection by blocks (see above) from ``y`` = M^-1 X of :func:`_gather`: ``qvel``
+    in place, ``lam_out`` = G^-1 J qvel and ``rate_out`` = J qvel (rows in :func:`_gather`'s
+    order). False (qvel untouched) where a block's or the deck's system is not SPD."""
+    nv, ns = st[ST_NV], st[ST_NS]
+    tree = st[ST_HEAD:ST_HEAD + nv]
+    sidx = st[ST_HEAD + nv:ST_HEAD + 2 * nv]
+    sdof = st[ST_HEAD + 2 * nv:ST_HEAD + 2 * nv + ns]
+    sslot = st[ST_HEAD + 2 * nv + ns:ST_HEAD + 2 * nv + 2 * ns]
+    n = blk.shape[0]
+    nblk = size.shape[0]
+    rate = np.empty(n)
+    bmat = np.zeros((n, ns))
+    for i in range(n):
+        acc = 0.0
+        for a in range(ptr[i], ptr[i + 1]):
+            c = cols[a]
+            acc += vals[a] * qvel[c]
+            if sidx[c] >= 0:
+                bmat[i, sidx[c]] += vals[a]
+        rate[i] = acc
+    # rows by block (counting sort)
+    start = np.zeros(nblk + 1, dtype=np.int64)
+    for b in range(nblk):
+        start[b + 1] = start[b] + size[b]
+    rows = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        rows[start[blk[i]] + slot[i]] = i
+    z = np.empty((n, 1 + ns))
+    smat = np.zeros((ns, ns))
+    svec = np.zeros(ns)
+    for b in range(nblk):
+        kb = size[b]
+        dmat = np.empty((kb, kb))
+        rhs = np.empty((kb, 1 + ns))
+        for p in range(kb):
+            i = rows[start[b] + p]
+            for q in range(kb):
+                yq = y[slot[rows[start[b] + q]]]
+                acc = 0.0
+                for a in range(ptr[i], ptr[i + 1]):
+                    c = cols[a]
+                    if sidx[c] < 0:
+                        acc += vals[a] * yq[c]
+                dmat[p, q] = acc
+            rhs[p, 0] = rate[i]
+            for s in range(ns):
+                rhs[p, 1 + s] = bmat[i, s]
+        zb = _cholesky_solve(dmat, rhs)
+        for p in range(kb):
+            i = rows[start[b] + p]
+            for q in range(1 + ns):
+                if not np.isfinite(zb[p, q]):
+                    return False
+                z[i, q] = zb[p, q]
+            for s1 in range(ns):
+                svec[s1] += bmat[i, s1] * zb[p, 0]
+                for s2 in range(ns):
+                    smat[s1, s2] += bmat[i, s1] * zb[p, 1 + s2]
+    mu = np.zeros(ns)
+    w = np.zeros((ns, ns))  # M_s^-1, from the deck's unit vectors
+    if ns > 0:
+        for s1 in range(ns):
+            for s2 in range(ns):
+                if tree[sdof[s1]] == tree[sdof[s2]]:
+                    w[s1, s2] = y[sslot[s2], sdof[s1]]
+        ms = _cholesky_solve(w, np.eye(ns))
+        for s1 in range(ns):
+            for s2 in range(ns):
+                smat[s1, s2] += ms[s1, s2]
+        sol = _cholesky_solve(smat, svec.reshape(ns, 1))
+        for s in range(ns):
+            if not np.isfinite(sol[s, 0]):
+                return False
+            mu[s] = sol[s, 0]
+    lam = np.empty(n)
+    for i in range(n):
+        acc = z[i, 0]
+        for s in range(ns):
+            acc -= z[i, 1 + s] * mu[s]
+        lam[i] = acc
+    # dqdot = -M^-1 J^T lam: each walker's dofs from its block's slots, the deck's -W B^T lam
+    for c in range(nv):
+        if sidx[c] >= 0:
+            continue
+        b = block_of_tree[tree[c]]
+        if b < 0:
+            continue
+        acc = 0.0
+        for p in range(size[b]):
+            i = rows[start[b] + p]
+            acc += lam[i] * y[slot[i], c]
+        qvel[c] -= acc
+    if ns > 0:
+        btl = np.zeros(ns)
+        for i in range(n):
+            for s in range(ns):
+                btl[s] += bmat[i, s] * lam[i]
+        for s1 in range(ns):
+            acc = 0.0
+            for s2 in range(ns):
+                acc += w[s1, s2] * btl[s2]
+            qvel[sdof[s1]] -= acc
+    for i in range(n):
+        lam_out[i] = lam[i]
+        rate_out[i] = rate[i]
+    return True
+
+
+@_jit
+def _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, extra, st, qvel,
+                          lam, rate):
+    """The projection by blocks over ``tendons`` and ``extra`` rows, ``mj_solveM`` called by
+    address (one compiled call)."""
+    ptr, cols, vals, blk, slot, size, block_of_tree, x = _gather(ten_j, rownnz, rowadr, colind,
+                                                                tendons, extra, st)
+    y = np.empty_like(x)
+    if x.shape[0] > 0:
+        native.call_solvem(fns[native.F_SOLVEM], ptrs[native.P_MODEL], ptrs[native.P_DATA],
+                           y.ctypes.data, x.ctypes.data, x.shape[0])
+    return _solve_blocks(ptr, cols, vals, blk, slot, size, block_of_tree, y, st, qvel, lam,
+                         rate)
+
+
 @_jit
 def _native_rows(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, jac, minv_jt):
     """The tendons' dense Jacobian rows and ``M^-1 J^T`` (``mj_solveM`` called by address)."""
@@ -112,21 +382,12 @@ def _native_rows(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, jac, minv_jt
 
 
 @_jit
-def _native_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, minv_jt,
-                    lam, rate):
-    """:func:`_project` on the rows of :func:`_native_rows` (one compiled call)."""
-    k = tendons.shape[0]
-    _native_rows(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, jac[:k], minv_jt[:k])
-    return _project(jac[:k], minv_jt[:k], qvel, lam, rate)
-
-
-@_jit
-def _native_settle(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, minv_jt, lam,
+def _native_settle(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, extra, st, qvel, lam,
                    rate):
-    """``mj_fwdPosition``, then :func:`_native_project` (one compiled call)."""
+    """``mj_fwdPosition``, then :func:`_native_block_project` (one compiled call)."""
     native.call_md(fns[native.F_FWDPOSITION], ptrs[native.P_MODEL], ptrs[native.P_DATA])
-    return _native_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac,
-                           minv_jt, lam, rate)
+    return _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, extra, st,
+                                 qvel, lam, rate)
 
 
 @_jit
@@ -139,23 +400,22 @@ def _native_push(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, m
 
 
 @_jit
-def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, jac, minv_jt,
-                       lam, rate, qvel_save, subtree_com, subtree_linvel, root_body, qpos,
-                       surf_qpos, surf_dof, y):
+def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, st, lam, rate,
+                       qvel_save, subtree_com, subtree_linvel, root_body, qpos, surf_qpos,
+                       surf_dof, y):
     """:meth:`mjbridge.mujoco.engine.Crowd.body_state` (``restore=False``), compiled.
 
-    ``mj_fwdPosition``, the velocities projected onto the legs (:func:`_project`), the velocity
-    kinematics on them, each root's subtree centre of mass and its velocity into ``y``
-    ``(2 + 6P,)``, and ``qvel`` restored. False (qvel restored, y incomplete) where the Gram
-    matrix is not SPD: the caller then takes the Python path.
+    ``mj_fwdPosition``, the velocities projected onto the legs (:func:`_native_block_project`),
+    the velocity kinematics on them, each root's subtree centre of mass and its velocity into
+    ``y`` ``(2 + 6P,)``, and ``qvel`` restored. False (qvel restored, y incomplete) where a
+    block's system is not SPD: the caller then takes the Python path.
     """
     m, d = ptrs[native.P_MODEL], ptrs[native.P_DATA]
     native.call_md(fns[native.F_FWDPOSITION], m, d)
     for i in range(qvel.shape[0]):
         qvel_save[i] = qvel[i]
-    k = tendons.shape[0]
-    _native_rows(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, jac[:k], minv_jt[:k])
-    if not _project(jac[:k], minv_jt[:k], qvel, lam, rate):
+    if not _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons,
+                                 np.empty((0, qvel.shape[0])), st, qvel, lam, rate):
         return False
     native.call_md(fns[native.F_COMVEL], m, d)
     native.call_md(fns[native.F_SUBTREEVEL], m, d)
@@ -261,13 +521,14 @@ def heel_records(group, owner, impulse, rate, mass, hip_site, foot_site, site_xp
 
 # Slots of a Sampler's address table: the arrays of _native_body_state, then the recorder's
 # sample arrays and counters, then the crowd's feet, scanner table (plans) and armed flags.
-(SA_FNS, SA_PTRS, SA_TEN_J, SA_ROWNNZ, SA_ROWADR, SA_COLIND, SA_TENDONS, SA_QVEL, SA_JAC,
- SA_MINV_JT, SA_LAM, SA_RATE, SA_QVEL_SAVE, SA_SUBTREE_COM, SA_SUBTREE_LINVEL, SA_ROOT, SA_QPOS,
- SA_REC_T, SA_REC_Y, SA_REC_FOOT, SA_REC_PLAN, SA_REC_ARMED, SA_CTR, SA_FOOT, SA_BIPED,
- SA_ARMED) = range(26)
+(SA_FNS, SA_PTRS, SA_TEN_J, SA_ROWNNZ, SA_ROWADR, SA_COLIND, SA_TENDONS, SA_QVEL, SA_STRUCT,
+ SA_LAM, SA_RATE, SA_QVEL_SAVE, SA_SUBTREE_COM, SA_SUBTREE_LINVEL, SA_ROOT, SA_QPOS, SA_REC_T,
+ SA_REC_Y, SA_REC_FOOT, SA_REC_PLAN, SA_REC_ARMED, SA_CTR, SA_FOOT, SA_BIPED,
+ SA_ARMED) = range(25)
 # Slots of its sizes table.
 (SZ_NV, SZ_NQ, SZ_NBODY, SZ_NTENDON, SZ_NTEN_J, SZ_NCOLIND, SZ_K, SZ_P, SZ_NSAMPLE, SZ_NY,
- SZ_NCTR, SZ_NB_COLS, SZ_PLAN_COL, SZ_CT_SAMPLE, SZ_SURF_QPOS, SZ_SURF_DOF) = range(16)
+ SZ_NCTR, SZ_NB_COLS, SZ_PLAN_COL, SZ_CT_SAMPLE, SZ_SURF_QPOS, SZ_SURF_DOF,
+ SZ_NSTRUCT) = range(17)
 
 
 @_jit
@@ -284,7 +545,7 @@ def _i(tab, i, n):
 def sample(tab, sz, dt):
     """One sample of the run's recorder (``Runner.record_sample``), compiled: the time, the
     body state (:func:`_native_body_state`), feet, plans and armed flags. False where not done
-    (the recorder is full, or the Gram matrix is not SPD: the caller takes the Python path)."""
+    (the recorder is full, or a block's system is not SPD: the caller takes the Python path)."""
     ctr = _i(tab, SA_CTR, sz[SZ_NCTR])
     k = ctr[sz[SZ_CT_SAMPLE]]
     if k >= sz[SZ_NSAMPLE]:
@@ -296,8 +557,8 @@ def sample(tab, sz, dt):
             _f(tab, SA_TEN_J, sz[SZ_NTEN_J], 1)[:, 0], _i(tab, SA_ROWNNZ, nt),
             _i(tab, SA_ROWADR, nt), _i(tab, SA_COLIND, sz[SZ_NCOLIND]),
             _i(tab, SA_TENDONS, sz[SZ_K]), _f(tab, SA_QVEL, nv, 1)[:, 0],
-            _f(tab, SA_JAC, nt, nv), _f(tab, SA_MINV_JT, nt, nv),
-            _f(tab, SA_LAM, sz[SZ_K], 1)[:, 0], _f(tab, SA_RATE, sz[SZ_K], 1)[:, 0],
+            _i(tab, SA_STRUCT, sz[SZ_NSTRUCT]), _f(tab, SA_LAM, sz[SZ_K], 1)[:, 0],
+            _f(tab, SA_RATE, sz[SZ_K], 1)[:, 0],
             _f(tab, SA_QVEL_SAVE, nv, 1)[:, 0], _f(tab, SA_SUBTREE_COM, nb, 3),
             _f(tab, SA_SUBTREE_LINVEL, nb, 3), _i(tab, SA_ROOT, p),
             _f(tab, SA_QPOS, sz[SZ_NQ], 1)[:, 0], sz[SZ_SURF_QPOS], sz[SZ_SURF_DOF], y):
@@ -327,10 +588,14 @@ class Jumps:
     Args:
         model, data: the compiled crowd and its data.
         lib: the bound library (:func:`.native.bind`; None: ``mj_solveM`` through the bindings).
+        shared: the dofs that rows of different walkers have in common (the deck's: a bridge's
+            slide, a span's modes); every projection is solved through them
+            (:func:`_solve_blocks`). Any set is exact; the cost is linear in the rows where
+            it holds the deck's trees and nothing else.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
-                 lib: native.Library | None = None):
+                 lib: native.Library | None = None, shared=()):
         self.model, self.data = model, data
         self.nv = model.nv
         self.qvel = data.qvel
@@ -340,6 +605,8 @@ class Jumps:
         self.colind = model.ten_J_colind.astype(np.int64)
         self.jac = np.zeros((model.ntendon, self.nv))
         self.minv_jt = np.zeros((model.ntendon, self.nv))
+        self.struct = structure(model, shared)
+        self._no_extra = np.zeros((0, self.nv))
         self.native = lib is not None
         self.ptrs = np.zeros(native.NPTRS, dtype=np.int64)
         self.ptrs[native.P_MODEL], self.ptrs[native.P_DATA] = model._address, data._address
@@ -391,7 +658,7 @@ class Jumps:
         """:func:`_native_body_state` (only where ``self.native``): False where not done."""
         k = tendons.size
         return _native_body_state(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr,
-                                  self.colind, tendons, self.qvel, self.jac, self.minv_jt,
+                                  self.colind, tendons, self.qvel, self.struct,
                                   np.empty(k), np.empty(k), qvel_save, self._subtree_com,
                                   self._subtree_linvel, root_body, self._qpos, surf_qpos,
                                   surf_dof, y)
@@ -403,8 +670,8 @@ class Jumps:
         crowd whose active legs are always ``tendons`` (only where ``self.native``): a callable
         returning False where the caller must record the sample itself."""
         arrays = [self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr, self.colind,
-                  np.ascontiguousarray(tendons, dtype=np.int64), self.qvel, self.jac,
-                  self.minv_jt, np.empty(tendons.size), np.empty(tendons.size), qvel_save,
+                  np.ascontiguousarray(tendons, dtype=np.int64), self.qvel, self.struct,
+                  np.empty(tendons.size), np.empty(tendons.size), qvel_save,
                   self._subtree_com, self._subtree_linvel,
                   np.ascontiguousarray(root_body, dtype=np.int64), self._qpos, rec.t, rec.y,
                   rec.foot, rec.plan, rec.armed, rec.ctr, foot, biped, armed]
@@ -415,7 +682,7 @@ class Jumps:
         sz = np.array([self.nv, self._qpos.size, self._subtree_com.shape[0], self.rownnz.size,
                        self.ten_j.size, self.colind.size, tendons.size, foot.shape[0],
                        rec.t.shape[0], rec.y.shape[1], rec.ctr.size, biped.shape[1], plan_col,
-                       ct_sample, surf_qpos, surf_dof], dtype=np.int64)
+                       ct_sample, surf_qpos, surf_dof, self.struct.size], dtype=np.int64)
         dt = float(rec.sample_dt)
 
         def call() -> bool:
@@ -429,7 +696,8 @@ class Jumps:
         """Heel strike: zero every given leg's length rate by impulses along the legs.
 
         ``dqdot = -M^-1 J^T (J M^-1 J^T)^-1 J qdot`` over the rows of ``tendons`` and ``extra``
-        (positions computed; ``data.qvel`` is updated in place).
+        (positions computed; ``data.qvel`` is updated in place), solved by blocks through the
+        deck's dofs (:func:`_solve_blocks`).
 
         Args:
             tendons: (k,) int64 tendon ids of the active legs.
@@ -441,18 +709,24 @@ class Jumps:
             pushes) and (k,) each leg's length rate before the jump [sqrt(g l0)].
         """
         k = tendons.size
-        n = k if extra is None else k + extra.shape[0]
+        extra = self._no_extra if extra is None else np.ascontiguousarray(extra, dtype=float)
+        n = k + extra.shape[0]
         lam, rate = np.empty(n), np.empty(n)
-        if self.native and extra is None:
-            if _native_project(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr,
-                               self.colind, tendons, self.qvel, self.jac, self.minv_jt, lam,
-                               rate):
-                return -lam, rate
-            return self._dependent(self.jac[:k], self.minv_jt[:k], k)
-        jac, minv_jt = self._rows(tendons, extra)
-        if _project(jac, minv_jt, self.qvel, lam, rate):
+        if self.native:
+            done = _native_block_project(self.fns, self.ptrs, self.ten_j, self.rownnz,
+                                         self.rowadr, self.colind, tendons, extra, self.struct,
+                                         self.qvel, lam, rate)
+        else:
+            ptr, cols, vals, blk, slot, size, block_of_tree, x = _gather(
+                self.ten_j, self.rownnz, self.rowadr, self.colind, tendons, extra, self.struct)
+            y = np.empty_like(x)
+            if x.shape[0]:
+                mujoco.mj_solveM(self.model, self.data, y, x)
+            done = _solve_blocks(ptr, cols, vals, blk, slot, size, block_of_tree, y,
+                                 self.struct, self.qvel, lam, rate)
+        if done:
             return -lam[:k], rate[:k]
-        return self._dependent(jac, minv_jt, k)
+        return self._dependent(tendons, extra, k)
 
     def settle(self, tendons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``mj_fwdPosition``, then :meth:`project` onto the legs ``tendons`` (one compiled call
@@ -463,14 +737,15 @@ class Jumps:
         k = tendons.size
         lam, rate = np.empty(k), np.empty(k)
         if _native_settle(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr, self.colind,
-                          tendons, self.qvel, self.jac, self.minv_jt, lam, rate):
+                          tendons, self._no_extra, self.struct, self.qvel, lam, rate):
             return -lam, rate
-        return self._dependent(self.jac[:k], self.minv_jt[:k], k)
+        return self._dependent(tendons, self._no_extra, k)
 
-    def _dependent(self, jac: np.ndarray, minv_jt: np.ndarray,
+    def _dependent(self, tendons: np.ndarray, extra: np.ndarray,
                    k: int) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`project` where the Gram matrix is not SPD (dependent rows): numpy's solve,
-        which raises on a singular one."""
+        """:meth:`project` where a block's system is not SPD (dependent rows): the whole Gram
+        matrix by numpy's solve, which raises on a singular one."""
+        jac, minv_jt = self._rows(tendons, extra if extra.shape[0] else None)
         rate = jac @ self.qvel
         lam = np.linalg.solve(jac @ minv_jt.T, rate)
         self.qvel -= minv_jt.T @ lam

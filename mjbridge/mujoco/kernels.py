@@ -509,38 +509,6 @@ class Scanner:
 
 
 @_jit
-def spd_solve(a, b):
-    """``a^-1 b`` for a small symmetric positive definite ``a`` (k, k), b (k,), by Cholesky.
-
-    A non-positive pivot (a singular or indefinite ``a``) gives NaNs, which the caller checks.
-    """
-    k = a.shape[0]
-    low = np.zeros((k, k))
-    for i in range(k):
-        for j in range(i + 1):
-            acc = a[i, j]
-            for m in range(j):
-                acc -= low[i, m] * low[j, m]
-            if i == j:
-                low[i, i] = np.sqrt(acc) if acc > 0.0 else np.nan
-            else:
-                low[i, j] = acc / low[j, j]
-    y = np.empty(k)
-    for i in range(k):
-        acc = b[i]
-        for m in range(i):
-            acc -= low[i, m] * y[m]
-        y[i] = acc / low[i, i]
-    x = np.empty(k)
-    for i in range(k - 1, -1, -1):
-        acc = y[i]
-        for m in range(i + 1, k):
-            acc -= low[m, i] * x[m]
-        x[i] = acc / low[i, i]
-    return x
-
-
-@_jit
 def leg_forces(efc_type, efc_id, efc_force, biped_of_eq, out):
     """Each leg's equality force (compression positive) from MuJoCo's constraint rows.
 
