@@ -8,9 +8,15 @@ Prints three tables:
    against the model of the active ones alone: what parking every walker from the start would
    cost per step;
 3. whole ramp runs (``walkers.ramp``) on the MuJoCo engine: wall time, the part spent
-   rebuilding, the cost per walker per time unit on the deck, and beside it the analytic engine.
+   rebuilding, the cost per walker per time unit on the deck, and beside it the analytic engine;
+4. the cost per walker per time unit of N walkers on the deck from t = 0 (the crowd of
+   ``bench_crowd.py``: the deck scaled with N), N = 10 .. 400, CPU seconds, against bare
+   ``mj_step`` calls of the same compiled crowd, as many as the run took (its grid steps, the
+   remainder steps after events and the events' re-steps): how much of the cost is MuJoCo's
+   stepping and how much this engine's layer.
 
-Usage: ``python benchmarks/bench_mujoco_individual.py [--repeat N]``.
+Usage: ``python benchmarks/bench_mujoco_individual.py [--repeat N] [--only sizes]
+[--sizes 10 20 ...] [--duration T]``.
 """
 
 from __future__ import annotations
@@ -107,10 +113,54 @@ def ramp_table(ramps: list[tuple[float, float, float]], duration: float) -> None
               f"| {ana.wall_seconds:.2f} |")
 
 
+def size_table(sizes: list[int], duration: float) -> None:
+    """Table 4 (see the module docstring)."""
+    from bench_crowd import crowd
+
+    print(f"N individual walkers on the bridge from t = 0 (deck scaled with N), {duration:g} "
+          "time units, h = 0.01; CPU seconds")
+    print()
+    print("| N | footsteps | events per walker per time unit | whole-crowd steps per grid step "
+          "| MuJoCo engine [s] | µs / walker / time unit | raw mj_step, same steps [s] "
+          "| raw µs / walker / time unit | layer over raw |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    costs = []
+    for n in sizes:
+        sc = crowd(n, duration).with_updates({"run.engine": "mujoco"})
+        t0 = time.process_time()
+        res = ind.simulate_individual(sc)
+        cpu = time.process_time() - t0
+        st = res.stats
+        steps = int(st["mj_steps"]) + int(st["event_resteps"])
+        model, arrivals = draw_walkers(sc, sc.rng())
+        state = initial_state(sc, model, sc.rng())
+        ids = list(range(n))
+        deck = ind._rebuilt(model, state, ind._empty_state(0.0, state.y[:2]), [], ids, 0.0)
+        c = eng.open_crowd(sc, ind.sub_model(model, ids), deck)
+        t0 = time.process_time()
+        for _ in range(steps):
+            mujoco.mj_step(c.m, c.d)
+        raw = time.process_time() - t0
+        grid = round(duration / sc.run.timestep)
+        per = cpu / n / duration * 1e6
+        costs.append(per)
+        print(f"| {n} | {res.footsteps.shape[0]} | {st['events'] / n / duration:.2f} "
+              f"| {steps / grid:.2f} | {cpu:.2f} | {per:.0f} | {raw:.2f} "
+              f"| {raw / n / duration * 1e6:.0f} | {cpu / raw - 1.0:+.0%} |", flush=True)
+    print(f"\nmax / min cost per walker per time unit: {max(costs) / min(costs):.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", choices=["sizes"], default=None)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 50, 100, 200, 400])
+    ap.add_argument("--duration", type=float, default=5.0)
     args = ap.parse_args()
+    if args.only == "sizes":
+        ind.simulate_individual(_scenario((2, 1, 5), 10.0).with_updates({"run.engine": "mujoco"}))
+        size_table(args.sizes, args.duration)
+        return
     # warm the compiled kernels (numba caches, the library binding) before timing
     ind.simulate_individual(_scenario((2, 1, 5), 10.0).with_updates({"run.engine": "mujoco"}))
     simulate_individual(_scenario((2, 1, 5), 10.0))
@@ -119,6 +169,8 @@ def main() -> None:
     parking_table([(5, 6), (10, 10), (25, 25), (10, 40)], 2000)
     print()
     ramp_table([(3, 2, 20.0), (10, 10, 20.0), (20, 10, 10.0)], 100.0)
+    print()
+    size_table(args.sizes, args.duration)
 
 
 if __name__ == "__main__":

@@ -42,3 +42,48 @@ def projection(m: mujoco.MjModel, d: mujoco.MjData, cmj,
     rate = jac @ d.qvel
     lam = np.linalg.solve(jac @ minv_jt, rate)
     return d.qvel - minv_jt @ lam, -lam[:k], rate[:k]
+
+
+def gram_projection(jumps, tendons: np.ndarray,
+                    extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The heel strike as one Gram solve over all rows (the engine's map before it was solved by
+    blocks): the tendons' dense rows from MuJoCo's sparse Jacobian (``extra`` stacked under
+    them), ``M^-1 J^T`` by ``mj_solveM``, ``(J M^-1 J^T) lam = J qdot`` by numpy, and
+    ``qvel -= M^-1 J^T lam`` in place on ``jumps.qvel``. Returns ``(impulse, rate_before)`` of
+    the tendons' rows, as :meth:`Jumps.project`."""
+    m, d = jumps.model, jumps.data
+    k = tendons.size
+    jac = np.zeros((k, m.nv))
+    for i, t in enumerate(tendons):
+        a, n = int(m.ten_J_rowadr[t]), int(m.ten_J_rownnz[t])
+        jac[i, m.ten_J_colind[a:a + n]] = d.ten_J[a:a + n]
+    if extra is not None:
+        jac = np.vstack([jac, extra])
+    minv_jt = np.empty_like(jac)
+    mujoco.mj_solveM(m, d, minv_jt, jac)
+    rate = jac @ d.qvel
+    lam = np.linalg.solve(jac @ minv_jt.T, rate)
+    d.qvel[:] -= minv_jt.T @ lam
+    return -lam[:k], rate[:k]
+
+
+def use_gram_projection(monkeypatch) -> None:
+    """Every projection of the MuJoCo engine (heel strikes, settling, samples, a span's ties)
+    by :func:`gram_projection`: the compiled body state and samples off, so that they take the
+    Python path, which projects through :meth:`Jumps.project`."""
+    from mjbridge.mujoco import jumps
+
+    def project(self, tendons, extra=None):
+        return gram_projection(self, tendons, extra)
+
+    def settle(self, tendons):
+        mujoco.mj_fwdPosition(self.model, self.data)
+        return gram_projection(self, tendons)
+
+    def sampler(self, *args, **kwargs):
+        return lambda: False
+
+    monkeypatch.setattr(jumps.Jumps, "project", project)
+    monkeypatch.setattr(jumps.Jumps, "settle", settle)
+    monkeypatch.setattr(jumps.Jumps, "body_state", lambda self, *args: False)
+    monkeypatch.setattr(jumps.Jumps, "sampler", sampler)

@@ -167,3 +167,170 @@ def test_bridge_steady_rms_matches_analytic():
     rms_a = np.sqrt(np.mean(a.bridge_x[tail] ** 2))
     rms_m = np.sqrt(np.mean(m.bridge_x[tail] ** 2))
     assert abs(rms_m - rms_a) < 0.01 * rms_a
+
+
+# ---------------------------------------------------------------- the projection by blocks
+# The heel strike's Gram system is solved by blocks (mjbridge.mujoco.jumps: per walker, then a
+# Schur complement on the deck's dofs). It is the full Gram solve's map in exact arithmetic, so
+# the two differ by rounding only: both solve the same SPD system G lam = J qdot by Cholesky
+# factorizations (of G, or of its blocks and the deck's Schur complement), whose forward error
+# in lam, measured in the scale of G's diagonal, is <~ kappa_s eps (eps = 2.2e-16), kappa_s the
+# condition number of G scaled to a unit diagonal (van der Sluis: Cholesky is insensitive to
+# the rows' scaling; a span's ties, on feet of 1e-6 m_h, make kappa(G) itself 4e7 but
+# kappa_s ~ 1). The velocity change M^-1 J^T lam inherits it. The tests check kappa_s <= 1e3
+# and hold the velocities to 1e-12 of their scale (>= 4 kappa_s eps; measured <= 1.3e-16).
+
+
+def _blocks_scenario(surface: str, p: int, body: str | None = None, **run) -> Scenario:
+    values = {"surface.kind": surface, "crowd.groups": p, "crowd.pedestrians": 40.0 * p,
+              "run.engine": "mujoco", "run.timestep": 0.01}
+    if body is not None:
+        values["run.body"] = body
+    values.update({f"run.{k}": v for k, v in run.items()})
+    return Scenario().with_updates(values)
+
+
+def _tree_blocks_hold(m, d, roots: np.ndarray, deck_dof: int) -> None:
+    """MuJoCo's mass matrix couples no two of the kinematic trees the blocks are built on, and
+    every walker is a tree of its own (the deck's apart)."""
+    import mujoco
+
+    from mjbridge.mujoco.jumps import _tree_roots
+
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    tree = _tree_roots(m)[m.dof_bodyid]
+    assert np.all(full[tree[:, None] != tree[None, :]] == 0.0)
+    walkers = _tree_roots(m)[roots]
+    assert np.unique(walkers).size == roots.size and np.all(walkers >= 0)
+    if deck_dof >= 0:
+        assert tree[deck_dof] not in walkers
+
+
+@pytest.mark.parametrize("surface", ["bridge", "span", "treadmill", "ground"])
+@pytest.mark.parametrize("p", [2, 5, 11])
+def test_block_projection_is_the_full_gram_solve(surface, p):
+    """Random velocities (leg rates ~0.1): the engine's projection by blocks gives the full Gram
+    solve's velocities, impulses and rates to rounding, and zeroes every leg's (and tie's)
+    rate."""
+    import mujoco
+
+    from mjbridge.mujoco.engine import open_crowd
+    from tests.mujoco_reference import gram_projection
+
+    crowd = open_crowd(_blocks_scenario(surface, p))
+    m, d = crowd.m, crowd.d
+    d.qvel[:] += np.random.default_rng(p).normal(scale=0.1, size=m.nv)
+    mujoco.mj_forward(m, d)
+    _tree_blocks_hold(m, d, crowd.cmj.root_body, crowd.cmj.surface.dof)
+    rows = crowd._with_ties(crowd.active_legs())
+    qvel0 = d.qvel.copy()
+    impulse_ref, rate_ref = gram_projection(crowd.jumps, rows)
+    qvel_ref = d.qvel.copy()
+    d.qvel[:] = qvel0
+    impulse, rate = crowd.jumps.project(rows)
+    jac = np.zeros((rows.size, m.nv))
+    for i, t in enumerate(rows):
+        a, n = int(m.ten_J_rowadr[t]), int(m.ten_J_rownnz[t])
+        jac[i, m.ten_J_colind[a:a + n]] = d.ten_J[a:a + n]
+    minv_jt = np.empty_like(jac)
+    mujoco.mj_solveM(m, d, minv_jt, jac)
+    gram = jac @ minv_jt.T
+    unit = 1.0 / np.sqrt(np.diag(gram))
+    assert np.linalg.cond(gram * unit[:, None] * unit[None, :]) <= 1e3
+    scale = np.abs(qvel0).max()
+    np.testing.assert_allclose(d.qvel, qvel_ref, rtol=0.0, atol=1e-12 * scale)
+    np.testing.assert_allclose(rate, rate_ref, rtol=0.0, atol=1e-15 * scale)
+    np.testing.assert_allclose(impulse, impulse_ref, rtol=0.0,
+                               atol=1e-12 * np.abs(impulse_ref).max())
+    np.testing.assert_allclose(jac @ d.qvel, 0.0, atol=1e-12 * scale)
+    assert np.abs(rate_ref).max() > 1e-2  # (a projection that changes the velocities)
+
+
+@pytest.mark.parametrize("body", ["legs", pytest.param("jointed", marks=pytest.mark.slow)])
+def test_block_projection_keeps_a_bodys_extra_rows(body):
+    """A body model's extra rows (pinned leg links) join their walker's block: the same map as
+    the full Gram solve over legs and pins, every row's rate zeroed."""
+    import mujoco
+
+    from mjbridge.mujoco.engine import open_crowd
+    from tests.mujoco_reference import gram_projection
+
+    crowd = open_crowd(_blocks_scenario("bridge", 3, body))
+    m, d = crowd.m, crowd.d
+    d.qvel[:] += np.random.default_rng(7).normal(scale=0.05, size=m.nv)
+    mujoco.mj_forward(m, d)
+    _tree_blocks_hold(m, d, crowd.cmj.root_body, crowd.cmj.surface.dof)
+    extra = crowd.extra_rows()
+    assert extra.shape[0] >= crowd.p  # (the pins' rows)
+    legs = crowd.active_legs()
+    qvel0 = d.qvel.copy()
+    impulse_ref, rate_ref = gram_projection(crowd.jumps, legs, extra)
+    qvel_ref = d.qvel.copy()
+    d.qvel[:] = qvel0
+    impulse, rate = crowd.jumps.project(legs, extra)
+    scale = np.abs(qvel0).max()
+    np.testing.assert_allclose(d.qvel, qvel_ref, rtol=0.0, atol=1e-12 * scale)
+    np.testing.assert_allclose(impulse, impulse_ref, rtol=0.0,
+                               atol=1e-12 * np.abs(impulse_ref).max())
+    np.testing.assert_allclose(rate, rate_ref, rtol=0.0, atol=1e-15 * scale)
+    np.testing.assert_allclose(extra @ d.qvel, 0.0, atol=1e-12 * scale)
+
+
+def _same_run(a, b, x_tol: float) -> None:
+    """Identical footstep sequences (who stepped, in order), times and feet to rounding's
+    drift, the bridge to ``x_tol``."""
+    fa, fb = a.footsteps, b.footsteps
+    assert fa.shape == fb.shape and fa.shape[0] > 0
+    np.testing.assert_array_equal(fa[:, 1], fb[:, 1])  # core.F_BIPED
+    np.testing.assert_allclose(fa, fb, rtol=0.0, atol=x_tol)
+    assert [f.biped for f in a.falls] == [f.biped for f in b.falls]
+    np.testing.assert_allclose(a.bridge_x, b.bridge_x, rtol=0.0, atol=x_tol)
+    np.testing.assert_allclose(a.body, b.body, rtol=0.0, atol=x_tol, equal_nan=True)
+
+
+def _runs(monkeypatch, sc, run):
+    from tests.mujoco_reference import use_gram_projection
+
+    blocks = run(sc)
+    with monkeypatch.context() as patch:
+        use_gram_projection(patch)
+        gram = run(sc)
+    return blocks, gram
+
+
+# Over a run the two projections' rounding (1e-16 of a velocity per event) is carried by a
+# stable gait (its step map contracts: tests above) and a bridge below the onset: the runs stay
+# within ~1e-13 per event x events ~ 1e-10 (measured 1e-13 .. 1e-12), and the footsteps are the
+# same ones. 1e-9 bounds it with margin and is far below any physical difference (1e-6).
+def test_block_projection_runs_the_full_gram_solves_groups(monkeypatch):
+    """P = 5 groups on the bridge (started at X = 0.01), 20 time units, both projections."""
+    sc = _blocks_scenario("bridge", 5, duration=20.0).with_updates(
+        {"surface.bridge.initial_displacement": 0.01})
+    blocks, gram = _runs(monkeypatch, sc, simulate)
+    _same_run(blocks, gram, 1e-9)
+
+
+def test_block_projection_runs_the_full_gram_solves_individuals(monkeypatch):
+    """Individual walkers (3, 2 more every 10 time units: 11 on the deck), 45 time units."""
+    from mjbridge.mujoco.individual import simulate_individual
+
+    sc = Scenario().with_updates({"walkers.ramp": [3, 2, 10.0], "run.duration": 45.0,
+                                  "run.engine": "mujoco",
+                                  "surface.bridge.initial_displacement": 0.01})
+    blocks, gram = _runs(monkeypatch, sc, simulate_individual)
+    assert blocks.groups == 11
+    _same_run(blocks, gram, 1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface,body,p", [("span", None, 5), ("span", None, 11),
+                                            ("bridge", "legs", 2), ("bridge", "pelvis", 2),
+                                            ("bridge", "jointed", 2)])
+def test_block_projection_runs_the_full_gram_solves_span_and_bodies(monkeypatch, surface,
+                                                                    body, p):
+    """A span's crowd (ties and modes in every projection) and body models (extra rows), 10
+    time units, both projections."""
+    sc = _blocks_scenario(surface, p, body, duration=10.0)
+    blocks, gram = _runs(monkeypatch, sc, simulate)
+    _same_run(blocks, gram, 1e-9)

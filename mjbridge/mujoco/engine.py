@@ -22,7 +22,9 @@ MuJoCo integrates the stance flow (RK4, the legs held by tendon equalities, see
   at heel strike the push-off is an impulse along the old leg tendon, the foot site moves to the
   planned foot, the held leg length becomes the new leg's length, and the heel strike is the
   projection ``dqdot = -M^-1 J^T (J M^-1 J^T)^-1 J qdot`` over all active legs, from MuJoCo's
-  mass matrix and tendon Jacobians.
+  mass matrix and tendon Jacobians, solved per walker and through the deck's dofs (a Schur
+  complement: every walker is a kinematic tree of its own, so M couples the legs only through
+  the deck), at a cost linear in the crowd.
 
 **Compiled path.** Where MuJoCo's shared library can be bound (:mod:`mjbridge.mujoco.native`),
 the quiet steps between events run in one compiled call (:func:`.native.quiet_steps`: state save,
@@ -50,9 +52,9 @@ compiled path and only that one:
   for any per-step hook; events, re-steps and Taylor finishes stay compiled;
 * ``extra_rows`` (further active constraints, e.g. a pinned leg link): every projection (settling
   the legs, the heel strike, the samples' body state) stacks the rows under the legs' and zeroes
-  all their rates in one Gram solve (``Jumps.project(tendons, extra)``, compiled solve, rows read
-  in Python); the samples' body state is the Python one (the compiled ``Jumps.body_state``
-  projects onto the legs alone);
+  all their rates in one projection (``Jumps.project(tendons, extra)``, compiled solve by
+  blocks, rows read in Python); the samples' body state is the Python one (the compiled
+  ``Jumps.body_state`` projects onto the legs alone);
 * ``leg_force``: every leg-force reading (step-start checks, exact force checks, tension guard)
   goes through it; the scanner's compiled screen on the tendon force only decides when to read;
 * ``heel_strike``, ``load``: called at the heel strike (after the feet move, before the

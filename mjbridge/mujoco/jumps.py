@@ -109,8 +109,7 @@ def structure(model: mujoco.MjModel, shared) -> np.ndarray:
     """The structure table of ``model`` whose dofs ``shared`` (the deck's) are the ones rows of
     different walkers have in common: the deck is every dof of their trees."""
     nv = model.nv
-    root = model.body_rootid[model.dof_bodyid] if nv else np.zeros(0, dtype=np.int64)
-    roots, tree = np.unique(root, return_inverse=True)
+    roots, tree = np.unique(_tree_roots(model)[model.dof_bodyid], return_inverse=True)
     tree = tree.astype(np.int64).reshape(nv)
     shared = np.asarray(shared, dtype=np.int64).reshape(-1)
     deck_trees = np.unique(tree[shared]) if shared.size else np.zeros(0, dtype=np.int64)
@@ -123,6 +122,20 @@ def structure(model: mujoco.MjModel, shared) -> np.ndarray:
         sslot[members] = np.arange(members.size)
     head = [nv, roots.size, sdof.size, int(sslot.max()) + 1 if sdof.size else 0]
     return np.concatenate([np.array(head, dtype=np.int64), tree, sidx, sdof, sslot])
+
+
+def _tree_roots(model: mujoco.MjModel) -> np.ndarray:
+    """(nbody,) each body's kinematic tree: its outermost ancestor that moves (the first body
+    with dofs below a chain of bodies welded to the world); -1 for bodies welded to the world.
+    M couples two dofs only if they are in one tree."""
+    out = np.full(model.nbody, -1, dtype=np.int64)
+    for b in range(1, model.nbody):  # (parents come before their children)
+        parent = model.body_parentid[b]
+        if out[parent] >= 0:
+            out[b] = out[parent]
+        elif model.body_dofnum[b] > 0:
+            out[b] = b
+    return out
 
 
 @_jit
@@ -217,11 +230,10 @@ def _gather(ten_j, rownnz, rowadr, colind, tendons, extra, st):
 
 
 @_jit
-def _cholesky_solve(a, b):
-    """``a^-1 b`` for a small SPD ``a`` (k, k) and b (k, r) by Cholesky (the lower triangle of
-    ``a`` read); None-free: a non-positive pivot gives NaNs, which the caller checks."""
-    k, r = b.shape
-    low = np.zeros((k, k))
+def _cholesky_solve(a, b, k, r, low, tmp, x):
+    """``x[:k, :r] = a[:k, :k]^-1 b[:k, :r]`` for a small SPD ``a`` by Cholesky (its lower
+    triangle read; ``low`` (>= k, >= k) and ``tmp`` (>= k) scratch). A non-positive pivot
+    gives NaNs, which the caller checks."""
     for i in range(k):
         for j in range(i + 1):
             acc = a[i, j]
@@ -231,20 +243,17 @@ def _cholesky_solve(a, b):
                 low[i, i] = np.sqrt(acc) if acc > 0.0 else np.nan
             else:
                 low[i, j] = acc / low[j, j]
-    x = np.empty((k, r))
     for q in range(r):
-        y = np.empty(k)
         for i in range(k):
             acc = b[i, q]
             for m in range(i):
-                acc -= low[i, m] * y[m]
-            y[i] = acc / low[i, i]
+                acc -= low[i, m] * tmp[m]
+            tmp[i] = acc / low[i, i]
         for i in range(k - 1, -1, -1):
-            acc = y[i]
+            acc = tmp[i]
             for m in range(i + 1, k):
                 acc -= low[m, i] * x[m, q]
             x[i, q] = acc / low[i, i]
-    return x
 
 
 @_jit
@@ -280,24 +289,28 @@ def _solve_blocks(ptr, cols, vals, blk, slot, size, block_of_tree, y, st, qvel, 
     z = np.empty((n, 1 + ns))
     smat = np.zeros((ns, ns))
     svec = np.zeros(ns)
+    kmax = 0
+    for b in range(nblk):
+        kmax = max(kmax, size[b])
+    kdim = max(kmax, ns)  # (scratch of the blocks' and the deck's solves)
+    dmat, low, tmp = np.empty((kdim, kdim)), np.empty((kdim, kdim)), np.empty(kdim)
+    rhs, zb = np.empty((kdim, max(1 + ns, kdim))), np.empty((kdim, max(1 + ns, kdim)))
     for b in range(nblk):
         kb = size[b]
-        dmat = np.empty((kb, kb))
-        rhs = np.empty((kb, 1 + ns))
         for p in range(kb):
             i = rows[start[b] + p]
             for q in range(kb):
-                yq = y[slot[rows[start[b] + q]]]
+                sq = slot[rows[start[b] + q]]
                 acc = 0.0
                 for a in range(ptr[i], ptr[i + 1]):
                     c = cols[a]
                     if sidx[c] < 0:
-                        acc += vals[a] * yq[c]
+                        acc += vals[a] * y[sq, c]
                 dmat[p, q] = acc
             rhs[p, 0] = rate[i]
             for s in range(ns):
                 rhs[p, 1 + s] = bmat[i, s]
-        zb = _cholesky_solve(dmat, rhs)
+        _cholesky_solve(dmat, rhs, kb, 1 + ns, low, tmp, zb)
         for p in range(kb):
             i = rows[start[b] + p]
             for q in range(1 + ns):
@@ -315,15 +328,15 @@ def _solve_blocks(ptr, cols, vals, blk, slot, size, block_of_tree, y, st, qvel, 
             for s2 in range(ns):
                 if tree[sdof[s1]] == tree[sdof[s2]]:
                     w[s1, s2] = y[sslot[s2], sdof[s1]]
-        ms = _cholesky_solve(w, np.eye(ns))
+        _cholesky_solve(w, np.eye(ns), ns, ns, low, tmp, zb)  # M_s = W^-1
         for s1 in range(ns):
             for s2 in range(ns):
-                smat[s1, s2] += ms[s1, s2]
-        sol = _cholesky_solve(smat, svec.reshape(ns, 1))
+                smat[s1, s2] += zb[s1, s2]
+        _cholesky_solve(smat, svec.reshape(ns, 1), ns, 1, low, tmp, zb)
         for s in range(ns):
-            if not np.isfinite(sol[s, 0]):
+            if not np.isfinite(zb[s, 0]):
                 return False
-            mu[s] = sol[s, 0]
+            mu[s] = zb[s, 0]
     lam = np.empty(n)
     for i in range(n):
         acc = z[i, 0]
