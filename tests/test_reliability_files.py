@@ -188,8 +188,11 @@ def test_readers_refuse_damaged_files_with_one_line(saved, damaged, reader, tmp_
 
 # ------------------------------------------------------------------------- atomic saving
 SAVER = """
-import sys, time
+import signal, sys, time
 import numpy as np
+# SIGINT as an interactive process gets it, whatever this process inherited (ignored or blocked)
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {{signal.SIGINT}})
 sys.path.insert(0, {root!r})
 from tests.test_reliability_files import synthetic
 big = synthetic(int(sys.argv[2]), 8, 1)
@@ -227,7 +230,12 @@ def test_killed_save_leaves_the_earlier_file_intact(tmp_path, sig):
         assert proc.stdout.readline().strip() == "ready"
         time.sleep(0.2 + 0.3 * np.random.default_rng(int(sig)).random())
         proc.send_signal(sig)
-        proc.wait(timeout=30)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            status = Path(f"/proc/{proc.pid}/status").read_text()
+            masks = [line for line in status.splitlines() if line.startswith(("State", "Sig"))]
+            raise AssertionError(f"the saver did not end 30 s after {sig!r}: {masks}") from None
     finally:
         proc.kill()
         proc.wait()
