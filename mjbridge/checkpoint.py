@@ -28,7 +28,7 @@ import json
 import math
 import time
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,8 +79,10 @@ class Loaded:
     wall_seconds: float
     arrays: dict[str, np.ndarray]
 
-    def array(self, name: str, shape: tuple | None = None, dtype=np.float64) -> np.ndarray:
-        """Member ``name``, checked to have ``dtype`` and (where given; -1: any) ``shape``."""
+    def array(self, name: str, shape: tuple | None = None, dtype=np.float64, *,
+              infinite: bool = False) -> np.ndarray:
+        """Member ``name``, checked to have ``dtype`` and (where given; -1: any) ``shape``, and
+        to hold no infinite value unless ``infinite`` (e.g. a time that never comes)."""
         if name not in self.arrays:
             raise CheckpointError(f"{self.path}: not a checkpoint of this run (no {name!r})")
         a = self.arrays[name]
@@ -90,7 +92,7 @@ class Loaded:
         if not ok:
             raise CheckpointError(f"{self.path}: {name} is {a.dtype} {a.shape}, this run needs "
                                   f"{np.dtype(dtype)} {shape}")
-        if a.dtype.kind == "f" and not np.all(np.isfinite(a) | np.isnan(a)):
+        if a.dtype.kind == "f" and not infinite and not np.all(np.isfinite(a) | np.isnan(a)):
             raise CheckpointError(f"{self.path}: {name} holds infinite values")
         return a
 
@@ -209,6 +211,16 @@ class Session:
     def on_exit_ok(self) -> bool:
         """Whether a save on the way out (after a stop signal) is quick enough to make."""
         return self.path is not None and self.last_save_s < EXIT_SAVE_S
+
+    def pause_point(self, held, kind: str, t: float, wall: float,
+                    arrays: Callable[[], dict[str, np.ndarray]]) -> None:
+        """A run's pause point under :func:`mjbridge.runcontrol.deferred` (``held``): save
+        ``arrays()`` if the cadence asks, or after a stop signal if the save is quick enough,
+        then deliver the noted signal (which ends the run)."""
+        stopping = held.pending is not None
+        if self.on_exit_ok() if stopping else self.due():
+            self.save(kind, t, wall, arrays())
+        held.check()
 
 
 _SESSION: ContextVar[Session | None] = ContextVar("mjbridge_checkpoint_session", default=None)

@@ -494,9 +494,6 @@ class Engine(ABC):
             run.restore(loaded)
             wall0 = loaded.wall_seconds
 
-        def save():
-            session.save(kind, run.t, wall0 + time.perf_counter() - start, run.checkpoint())
-
         with (runcontrol.deferred() if session is not None and session.path is not None
               else contextlib.nullcontext()) as held:
             while run.t < duration - 1e-12:
@@ -508,12 +505,8 @@ class Engine(ABC):
                     falls.append(run.fall)
                     break
                 if held is not None:
-                    if held.pending is not None:  # a stop signal: save here, then stop
-                        if session.on_exit_ok():
-                            save()
-                        held.check()
-                    if session.due():
-                        save()
+                    session.pause_point(held, kind, run.t, wall0 + time.perf_counter() - start,
+                                        run.checkpoint)
         return wall0
 
     def simulate_individual(self, scenario: Scenario, *, progress: bool = False) -> Result:

@@ -50,16 +50,16 @@ def check_checkpoints(scenario: Scenario) -> str:
         CheckpointError: the run takes a path that cannot save and resume its state.
     """
     run = scenario.run
-    if scenario.walker.model != "biped":
-        raise unsupported(f"walker model {scenario.walker.model!r} (only the biped's runs on "
-                          "the analytic engine checkpoint)")
-    if run.engine != "analytic":
-        raise unsupported(f"the {run.engine} engine (only the analytic engine's runs checkpoint)")
+    if run.engine not in ("analytic", "accurate"):
+        raise unsupported(f"the {run.engine} engine (the analytic and accurate engines' runs "
+                          "checkpoint)")
+    if scenario.walker.model != "biped":  # the lateral models' deck integrator
+        return "analytic-deck"
     if scenario.walkers.enabled:
         if scenario.surface.kind == "span":
             raise unsupported("walkers crossing a span")
         return "analytic-individual"
-    return "analytic-crowd"
+    return f"{run.engine}-crowd"
 
 
 def runner(model: WalkerModel, engine: str) -> ModuleType | None:

@@ -17,6 +17,7 @@ lateral walker model, ``floquet``, ``damping``, ``critical``, a sweep and ``repr
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -96,6 +97,33 @@ def test_results_do_not_depend_on_the_work_budget(case, monkeypatch):
     assert whole.end_time == pytest.approx(sc.run.duration)  # the runs went to the end
     assert_same(whole, tiny)
     assert_same(whole, default)
+
+
+def test_accurate_results_do_not_depend_on_where_it_pauses(monkeypatch):
+    """The accurate engine pauses at events (mjbridge.analytic.accurate.PAUSE_S): pausing at
+    every event, never, or at the default gives the same result, array for array; pausing at
+    every event makes a return per event."""
+    from mjbridge.analytic import accurate
+
+    sc = heavy(40, **{"crowd.groups": 4, "run.duration": 8.0, "run.engine": "accurate"})
+    calls = []
+    advance = accurate.advance_accurate
+
+    def counted(*args, **kwargs):
+        calls.append(kwargs.get("pause_after"))
+        return advance(*args, **kwargs)
+
+    monkeypatch.setattr(accurate, "advance_accurate", counted)
+    monkeypatch.setattr(accurate, "PAUSE_S", 0.0)
+    every = simulate(sc)
+    assert len(calls) > every.stats["footsteps"]  # a return after each event
+    monkeypatch.setattr(accurate, "PAUSE_S", math.inf)
+    calls.clear()
+    never = simulate(sc)
+    assert len(calls) == 1
+    monkeypatch.undo()
+    assert_same(every, never)
+    assert_same(every, simulate(sc, progress=True))
 
 
 def test_the_budget_makes_returns(monkeypatch):
@@ -183,6 +211,10 @@ def stop_and_resume(tmp_path: Path, args: list[str], sig: int, reference: Scenar
 
 
 def _kind(args: list[str]) -> str:
+    if "--walker" in args:
+        return "analytic-deck"
+    if "accurate" in args:
+        return "accurate-crowd"
     return "analytic-individual" if "--individual" in args or "--ramp" in args \
         else "analytic-crowd"
 
@@ -204,6 +236,25 @@ def test_stopped_individual_run_resumes_bit_for_bit(tmp_path):
     """Individual walkers arriving (a ramp): stopped by SIGTERM, then resumed."""
     args = [*HEAVY, "--ramp", "100,2,100", "--duration", "1500"]
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
+
+
+@pytest.mark.parametrize("sig,args", [
+    (signal.SIGINT, ["--walker", "hof", "--ramp", "20,1,100", "--duration", "1000"]),
+    (signal.SIGTERM, ["--walker", "phase", "--pedestrians", "400", "--groups", "8",
+                      "--duration", "3000"]),
+], ids=["hof ramp", "phase groups"])
+def test_stopped_lateral_run_resumes_bit_for_bit(tmp_path, sig, args):
+    """The lateral models' deck integrator (mjbridge.analytic.deck): hof's individual walkers
+    arriving, and phase oscillators, on a heavy deck: stopped, then resumed."""
+    args = [*HEAVY, *args]
+    stop_and_resume(tmp_path, args, sig, heavy_scenario(args))
+
+
+def test_stopped_accurate_run_resumes_bit_for_bit(tmp_path):
+    """The accurate engine (solve_ivp, paused at events): stopped by SIGINT, then resumed."""
+    args = [*HEAVY, "--engine", "accurate", "--pedestrians", "40", "--groups", "4",
+            "--duration", "150"]
+    stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
 
 
 def heavy_scenario(args: list[str]) -> Scenario:
@@ -268,10 +319,10 @@ def test_damaged_or_foreign_checkpoints_are_refused(tmp_path, capsys):
 
 
 def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
-    """No silent run without checkpoints: the MuJoCo engine, a lateral walker model and walkers
-    crossing a span refuse --checkpoint before anything runs."""
+    """No silent run without checkpoints: the MuJoCo engine (bipeds and a lateral walker model)
+    and walkers crossing a span refuse --checkpoint before anything runs."""
     ck = str(tmp_path / "c.npz")
-    for extra in (["--engine", "mujoco"], ["--walker", "hof"],
+    for extra in (["--engine", "mujoco"], ["--walker", "hof", "--engine", "mujoco"],
                   ["--span", "millennium-north", "--ramp", "2,2,10"]):
         assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
         err = capsys.readouterr().err
@@ -287,6 +338,8 @@ SLOW_RUNS = {
                           "--duration", "2000"],
     "mujoco body": ["simulate", "--engine", "mujoco", "--body", "pelvis", "--pedestrians", "8",
                     "--groups", "2", "--duration", "2000"],
+    "accurate groups": ["simulate", "--engine", "accurate", "--pedestrians", "40", "--groups",
+                        "4", "--duration", "20000"],
     "span crossing": ["simulate", "--span", "millennium-north", "--ramp", "20,20,20",
                       "--duration", "20000"],
     "span placed": ["simulate", "--span", "millennium-north", "--pedestrians", "40",

@@ -7,6 +7,9 @@ bound the fast integrator's error in tests and cross-checks, not for sweeps.
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -20,6 +23,7 @@ from mjbridge.result import Fall, Result
 
 RTOL = 1e-12
 ATOL = 1e-12
+PAUSE_S = 0.2  # wall time between a paused run's returns [s]
 
 
 def _event(fun, direction):
@@ -97,12 +101,20 @@ def _sample(rec: Recorder, sol, t_from: float, t_to: float, state: CrowdState, s
 
 
 def advance_accurate(model: CrowdModel, state: CrowdState, t_stop: float, rec: Recorder,
-                     section_target: int = 0, rtol: float = RTOL, atol: float = ATOL):
+                     section_target: int = 0, rtol: float = RTOL, atol: float = ATOL,
+                     pause_after: float | None = None):
     """Integrate ``state`` (in place) to ``t_stop``, a fall or ``section_target`` crossings.
+
+    ``pause_after`` [s of wall time]: return ``ST_PAUSED`` at the first event after that long
+    (not on a section map). Every segment between two events is its own ``solve_ivp`` call
+    from the event's state to ``t_stop``, so a run paused at an event and continued with the
+    same ``t_stop`` takes the same steps: the result does not depend on where it paused.
 
     Returns:
         ``(status, fall)``: a ``core.ST_*`` code and the :class:`Fall` (or ``None``).
     """
+    deadline = (math.inf if pause_after is None or section_target > 0
+                else time.perf_counter() + pause_after)
     surf = model.surf
 
     def rhs(t, y):
@@ -114,7 +126,10 @@ def advance_accurate(model: CrowdModel, state: CrowdState, t_stop: float, rec: R
     last_section = state.t  # a map that starts on the section does not count its start
     group = np.zeros(model.groups, dtype=np.int64)
     records = np.zeros((model.groups, core.NFOOT))
+    t_start = state.t
     while state.t < t_stop - 1e-12:
+        if state.t > t_start and time.perf_counter() >= deadline:
+            return core.ST_PAUSED, None
         # A segment that starts on the section (the map's start, or a counted crossing) must
         # not count that crossing again; the next one comes after a heel strike.
         section = section_target > 0 and state.t > last_section + 1e-12
@@ -187,17 +202,21 @@ def advance_accurate(model: CrowdModel, state: CrowdState, t_stop: float, rec: R
 
 
 class AccurateRun(StateRun):
-    """A run on the accurate path (:func:`advance_accurate`)."""
+    """A run on the accurate path (:func:`advance_accurate`); it pauses at the first event
+    after :data:`PAUSE_S` of wall time (progress, checkpoints, signals)."""
+
+    pauses = True
 
     def __init__(self, engine: AccurateEngine, scenario: Scenario, model: CrowdModel,
                  state: CrowdState, record: bool):
         super().__init__(scenario, model, state, record)
         self.engine = engine
 
-    def advance(self, t_stop: float, sections: int = 0) -> int:
+    def advance(self, t_stop: float, sections: int = 0, *, pause: bool = False) -> int:
         status, self.fall = advance_accurate(self.model, self._state, t_stop, self.rec,
                                              section_target=sections, rtol=self.engine.rtol,
-                                             atol=self.engine.atol)
+                                             atol=self.engine.atol,
+                                             pause_after=PAUSE_S if pause else None)
         return status
 
     def result(self, falls: list[Fall], wall: float) -> Result:
@@ -212,8 +231,8 @@ class AccurateRun(StateRun):
 class AccurateEngine(Engine):
     """The analytic engine's accurate path at tolerances ``rtol``, ``atol``.
 
-    Not chunked: solve_ivp's steps depend on where an integration stops, so a run is one call
-    (no progress bar: one segment per event).
+    Not chunked: solve_ivp's steps depend on where an integration stops, so a run is never cut
+    at a time; it pauses at events instead (:func:`advance_accurate`).
     """
 
     name = "accurate"

@@ -72,14 +72,16 @@ Result layout of a lateral walker (documented here once; every lateral model use
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from functools import partial
 
 import numba
 import numpy as np
 from numba import types
 
-from mjbridge import runcontrol
+from mjbridge import checkpoint, runcontrol
 from mjbridge.errors import ScenarioError
 from mjbridge.lateral import (  # noqa: F401  (the shared vocabulary, re-exported for the engine)
     _EVENT_T,
@@ -411,7 +413,8 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
               sample_interval: float, max_events_per_walker: float, *,
               store_states: bool = True, positions: np.ndarray | None = None,
               initial: np.ndarray | None = None, frozen_off_span: bool = False,
-              leave_on_fall: bool = False, depart_column: int = -1) -> DeckRun:
+              leave_on_fall: bool = False, depart_column: int = -1,
+              session: checkpoint.Session | None = None) -> DeckRun:
     """Integrate the deck and the walkers from t = 0 to ``duration``.
 
     Args:
@@ -436,6 +439,9 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
         depart_column: the parameter row's column of a walker's scheduled departure, which
             passes on to the next walker when its walker falls first (-1: departures do not
             pass on, e.g. a span's crossers leave at its far end).
+        session: the scenario's checkpoints (:mod:`mjbridge.checkpoint`; kind
+            :data:`CHECKPOINT_KIND`): the run resumes from one and saves them at its pause
+            points, where it also stops on SIGINT or SIGTERM.
     """
     kind, values = surface
     values = np.ascontiguousarray(values, dtype=np.float64)
@@ -474,20 +480,34 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
     ws = np.zeros((kept, n, nw))
     steps = np.zeros((cap, 3))
     fallen = np.full(n, np.nan)
-    start = time.perf_counter()
     info = xd_info[2 * nm + 2:]
+    run_arrays = {"states": states, "params": params, "t_next": t_next, "fallen": fallen,
+                  "deck": xd_info}
+    samples = {"ts": ts, "xs": xs, "fs": fs, "ws": ws}
+    wall0 = 0.0
+    if session is not None and session.resume is not None:
+        wall0 = _restore(session.loaded(CHECKPOINT_KIND), run_arrays, samples, steps,
+                         store_states)
+    start = time.perf_counter()
     per_call = runcontrol.steps_per_call(n)  # a work budget per call: Python sees signals
-    j = 0
-    while True:
-        _integrate(kernels.force, kernels.rates, kernels.event, int(kind), values, states,
-                   params, pos, breaks, t_next, float(timestep), float(n_steps * timestep),
-                   stride, n_samples, ts, xs, fs, ws, steps, xd_info,
-                   bool(frozen_off_span and kind == SURF_SPAN), fallen, bool(leave_on_fall),
-                   int(depart_column), j, min(j + per_call, n_steps))
-        j = int(round(info[3] / timestep))
-        if int(info[0]) != ST_DONE or j >= n_steps:
-            break
-    wall = time.perf_counter() - start
+    j = int(round(info[3] / timestep))  # 0, or where a resumed run paused
+    saving = session is not None and session.path is not None
+    with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
+        while True:
+            _integrate(kernels.force, kernels.rates, kernels.event, int(kind), values, states,
+                       params, pos, breaks, t_next, float(timestep), float(n_steps * timestep),
+                       stride, n_samples, ts, xs, fs, ws, steps, xd_info,
+                       bool(frozen_off_span and kind == SURF_SPAN), fallen,
+                       bool(leave_on_fall), int(depart_column), j, min(j + per_call, n_steps))
+            j = int(round(info[3] / timestep))
+            if int(info[0]) != ST_DONE or j >= n_steps:
+                break
+            if held is not None:
+                session.pause_point(held, CHECKPOINT_KIND, float(info[3]),
+                                    wall0 + time.perf_counter() - start,
+                                    partial(_checkpoint, run_arrays, samples, steps,
+                                            store_states))
+    wall = wall0 + time.perf_counter() - start
     if int(info[0]) == ST_EVENTS_FULL:
         raise RuntimeError(f"footstep table full ({cap} rows): max_events_per_walker "
                            f"{max_events_per_walker:g} is too small for this model")
@@ -505,6 +525,44 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
                    final_states=states, next_events=t_next, positions=pos,
                    wall_seconds=wall, fell=int(info[8]) if int(info[0]) == ST_FELL else None,
                    fall_times=fallen if leave_on_fall else None, params=params)
+
+
+CHECKPOINT_KIND = "analytic-deck"
+
+
+def _checkpoint(run_arrays: dict, samples: dict, steps: np.ndarray,
+                store_states: bool) -> dict[str, np.ndarray]:
+    """The arrays of a deck run between two calls of :func:`_integrate` (every local of the
+    compiled loop is rebuilt from them): the state, the samples and footsteps so far."""
+    info = run_arrays["deck"][-9:]
+    s, e = int(info[1]), int(info[2])
+    out = dict(run_arrays)
+    out.update({k: (v if k == "ws" and not store_states else v[:s]) for k, v in samples.items()})
+    out["steps"] = steps[:e]
+    return out
+
+
+def _restore(loaded, run_arrays: dict, samples: dict, steps: np.ndarray,
+             store_states: bool) -> float:
+    """Put a checkpoint (:func:`_checkpoint`) back into this run's arrays, each checked
+    against its own shape; returns the wall time of the earlier sessions."""
+    for name, cur in run_arrays.items():  # event and departure times may be infinite
+        cur[...] = loaded.array(name, cur.shape, cur.dtype,
+                                infinite=name in ("params", "t_next"))
+    info = run_arrays["deck"][-9:]
+    s, e = int(info[1]), int(info[2])
+    if not (0 <= s <= samples["ts"].shape[0] and 0 <= e <= steps.shape[0]
+            and int(info[0]) == ST_DONE):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (counters)")
+    for name, cur in samples.items():
+        if name == "ws" and not store_states:
+            cur[...] = loaded.array(name, cur.shape, cur.dtype)
+        else:
+            cur[:s] = loaded.array(name, (s, *cur.shape[1:]), cur.dtype)
+    steps[:e] = loaded.array("steps", (e, steps.shape[1]), steps.dtype)
+    if float(info[3]) != loaded.t:
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (times disagree)")
+    return loaded.wall_seconds
 
 
 def span_breaks(surf: np.ndarray, positions: np.ndarray, duration: float) -> np.ndarray:

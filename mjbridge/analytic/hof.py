@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from mjbridge import checkpoint
 from mjbridge.analytic import deck
 from mjbridge.limits import check_run
 
 
 def deck_run(model, scenario, surface=None, *, store_states: bool = True,
-             sample_interval: float | None = None):
+             sample_interval: float | None = None, session: checkpoint.Session | None = None):
     """Integrate ``scenario``'s walkers of ``model`` (a :class:`~mjbridge.walkers.hof.Hof`) with
     the deck ``surface`` (default: the scenario's, :func:`mjbridge.lateral.surface_vector`).
 
@@ -22,6 +23,7 @@ def deck_run(model, scenario, surface=None, *, store_states: bool = True,
         store_states: keep the walkers' states at every sample (False: the deck and the force
             only, e.g. a long damping run).
         sample_interval: the samples' interval (default ``run.sample_interval``).
+        session: the run's checkpoints (:func:`mjbridge.analytic.deck.integrate`).
 
     Returns:
         ``(run, crowd, rows)``: the :class:`~mjbridge.lateral.DeckRun`, the drawn walkers
@@ -51,16 +53,17 @@ def deck_run(model, scenario, surface=None, *, store_states: bool = True,
                          sample_interval or scenario.run.sample_interval,
                          model._max_steps(scenario.walker.params, scenario.run.duration),
                          store_states=store_states,
-                         leave_on_fall=scenario.walkers.enabled, **extra)
+                         leave_on_fall=scenario.walkers.enabled, session=session, **extra)
     return run, crowd, run.params
 
 
 def simulate(model, scenario, *, progress: bool = False):
     """Run ``scenario``'s ``hof`` / ``hof-timing`` crowd (``model``) to a Result (the lateral
     models' layout; individual walkers NaN off the deck, only their footfalls on it).
-    ``progress`` is accepted for the runner interface; a deck run is one compiled call."""
+    ``progress`` is accepted for the runner interface. The run saves and resumes the open
+    checkpoints (:mod:`mjbridge.checkpoint`) of ``scenario``."""
     check_run(scenario)
-    run, crowd, rows = deck_run(model, scenario)
+    run, crowd, rows = deck_run(model, scenario, session=checkpoint.session_for(scenario))
     s = run.states
     p = scenario.walker.params
     result = deck.assemble(

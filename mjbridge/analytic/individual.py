@@ -39,6 +39,7 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+from functools import partial
 
 import numba
 import numpy as np
@@ -659,12 +660,10 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
                     bar.n = round(t)
                     bar.refresh()
                 if held is not None:
-                    stopping = held.pending is not None
-                    if (session.on_exit_ok() if stopping else session.due()):
-                        session.save(CHECKPOINT_KIND, t, wall0 + time.perf_counter() - start,
-                                     _checkpoint(t, deck, schedule, falls, samp_t, samp_y,
-                                                 samp_foot, samp_plan, samp_armed, steps, ctr))
-                    held.check()
+                    session.pause_point(
+                        held, CHECKPOINT_KIND, t, wall0 + time.perf_counter() - start,
+                        partial(_checkpoint, t, deck, schedule, falls, samp_t, samp_y, samp_foot,
+                                samp_plan, samp_armed, steps, ctr))
     finally:
         if bar is not None:
             bar.close()

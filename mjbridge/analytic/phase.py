@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from mjbridge import checkpoint
 from mjbridge.analytic import deck
 from mjbridge.errors import ScenarioError
 from mjbridge.walkers.phase import (
@@ -35,10 +36,11 @@ from mjbridge.walkers.phase import (
 
 
 def deck_run(scenario, params: PhaseParams, n: int, weight: float, *, arrive=None, depart=None,
-             store_states: bool = True):
+             store_states: bool = True, session: checkpoint.Session | None = None):
     """Draw ``n`` oscillators of ``weight`` walkers each and integrate them on the surface
     (all on the deck from t = 0 unless ``arrive`` / ``depart`` times are given; on a span
-    they step on at y = 0 and off at y = L, :func:`mjbridge.lateral.span_walkers`).
+    they step on at y = 0 and off at y = L, :func:`mjbridge.lateral.span_walkers`);
+    ``session``: the run's checkpoints (:func:`mjbridge.analytic.deck.integrate`).
 
     Returns:
         ``(run, omega, rows)``: the :class:`~mjbridge.lateral.DeckRun`, the (n,) drawn lateral
@@ -75,7 +77,8 @@ def deck_run(scenario, params: PhaseParams, n: int, weight: float, *, arrive=Non
     first = np.where(on, depart, arrive)
     r = scenario.run
     run = deck.integrate(KERNELS, surface, states, p, first, r.duration,
-                         r.timestep, r.sample_interval, 0, store_states=store_states, **extra)
+                         r.timestep, r.sample_interval, 0, store_states=store_states,
+                         session=session, **extra)
     return run, omega, p
 
 
@@ -100,7 +103,8 @@ def simulate(model, scenario, *, progress: bool = False):
     else:
         arrive = depart = None
         n, weight = crowd.groups, crowd.group_mass_factor
-    run, omega, p = deck_run(scenario, params, n, weight, arrive=arrive, depart=depart)
+    run, omega, p = deck_run(scenario, params, n, weight, arrive=arrive, depart=depart,
+                             session=checkpoint.session_for(scenario))
     d = scenario.biped.speed / scenario.biped.step_frequency  # step length [l0]
     f_step = omega / math.pi  # two footfalls per lateral cycle
     zeros = np.zeros((run.t.size, n))
