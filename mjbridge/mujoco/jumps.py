@@ -76,8 +76,9 @@ def _push(jac, minv_jt, qvel, impulse, before, after):
 
 
 # ---------------------------------------------------------------- the projection by blocks
-# MuJoCo's mass matrix couples two dofs only inside one kinematic tree (a body under the world
-# and its descendants): M is block-diagonal over the trees. A crowd's trees are the deck's (the
+# MuJoCo's mass matrix couples two dofs only inside one kinematic tree (a moving body welded to
+# the world through bodies without dofs, and its descendants: :func:`_tree_roots`, MuJoCo's
+# dof_treeid): M is block-diagonal over the trees. A crowd's trees are the deck's (the
 # bridge's slide, a span's modes) and each walker's own (its root's slides and joints; a span's
 # foot body on its slide), since the crowd's bodies hang under a static body of the world, not
 # under the deck. A leg (or tie, or a body model's pin) row touches its walker's trees and the
