@@ -299,10 +299,12 @@ def _runs(monkeypatch, sc, run):
     return blocks, gram
 
 
-# Over a run the two projections' rounding (1e-16 of a velocity per event) is carried by a
-# stable gait (its step map contracts: tests above) and a bridge below the onset: the runs stay
-# within ~1e-13 per event x events ~ 1e-10 (measured 1e-13 .. 1e-12), and the footsteps are the
-# same ones. 1e-9 bounds it with margin and is far below any physical difference (1e-6).
+# Over a run the two projections' rounding (~1e-16 of a velocity per projection, above) is
+# carried by a stable gait (its step map contracts: the tests above) and a bridge below the
+# onset: a few hundred events give ~1e-16 x 1e3 ~ 1e-13 in the state (measured: footstep
+# columns, times up to 45 and positions up to 50, within 1.8e-13; X within 6e-16; bodies within
+# 8.5e-14; a span's P = 5 within 1.2e-14), and the footsteps are the same ones. 1e-9 bounds it
+# with margin and is far below any physical difference between the engines (1e-6).
 def test_block_projection_runs_the_full_gram_solves_groups(monkeypatch):
     """P = 5 groups on the bridge (started at X = 0.01), 20 time units, both projections."""
     sc = _blocks_scenario("bridge", 5, duration=20.0).with_updates(
