@@ -45,8 +45,15 @@ import numpy as np
 from tqdm import tqdm
 
 from mjbridge import checkpoint, core, runcontrol
-from mjbridge.analytic.fast import _candidate, _dacc, _dpos, _dvel, rk4
-from mjbridge.analytic.hybrid import BRIDGE, flow, measure_and_plan, walker_rates
+from mjbridge.analytic.fast import _candidate, _dacc, _dpos, _dvel, _jit_inline, rk4
+from mjbridge.analytic.hybrid import (
+    BRIDGE,
+    SPAN,
+    flow,
+    measure_and_plan,
+    solve_spd,
+    walker_rates,
+)
 from mjbridge.core import (
     C_MEASURE,
     C_STEPEND,
@@ -105,6 +112,16 @@ from mjbridge.params import Scenario
 from mjbridge.result import Fall, Result
 from mjbridge.surfaces import SURF_KIND
 from mjbridge.surfaces.bridge import S_MASS
+from mjbridge.surfaces.span import (
+    M_MASS,
+    MODE_FIELDS,
+    S_NMODES,
+    S_TAIL,
+    mode_slot,
+    span_extra,
+    span_phi,
+    span_position,
+)
 
 _jit = numba.njit(cache=True, fastmath=False)
 FS_T = 0  # slot of the time in ``fstate``
@@ -121,11 +138,77 @@ def _leg(w, fx, fy, xs):
 
 
 @_jit
-def _walker_rk4(w, fx, fy, te, dt, t0, hs, Y, out, k1, k2, k3, k4, tmp, xs_shift, xsd_shift):
-    """One RK4 step of one walker from ``te`` to ``te + dt`` on the step's bridge trajectory.
+def _shape_row(surf, span, j, p, foot_y, out):
+    """The deck's coordinates' weights at walker ``j``'s foot at forward ``foot_y`` into ``out``
+    (K,): phi_k(u_j) on a span, 1 (the bridge's one coordinate) on the bridge."""
+    if span:
+        u = span_position(surf, j, p, foot_y)
+        for k in range(out.shape[0]):
+            out[k] = span_phi(surf, k, u)
+    else:
+        out[0] = 1.0
 
-    The bridge moves as the step's dense output plus ``xs_shift + xsd_shift (t - te)``.
-    Returns the leg force factor lam at the end.
+
+@_jit_inline
+def _deck_x(Y, hs, s, ph, slot):
+    """The deck under a foot of weights ``ph`` on the step's dense output at fraction ``s``:
+    ``sum_k ph_k q_k`` (``slot``: each coordinate's index in the state)."""
+    x = 0.0
+    for k in range(ph.shape[0]):
+        x += ph[k] * _dpos(Y, hs, s, slot[k], slot[k] + 1)
+    return x
+
+
+@_jit_inline
+def _deck_v(Y, hs, s, ph, slot):
+    """The rate of :func:`_deck_x`."""
+    v = 0.0
+    for k in range(ph.shape[0]):
+        v += ph[k] * _dvel(Y, hs, s, slot[k], slot[k] + 1)
+    return v
+
+
+@_jit_inline
+def _deck_a(Y, hs, s, ph, slot):
+    """The acceleration of :func:`_deck_x`."""
+    a = 0.0
+    for k in range(ph.shape[0]):
+        a += ph[k] * _dacc(Y, hs, s, slot[k], slot[k] + 1)
+    return a
+
+
+@_jit_inline
+def _deck_at(Y, row, ph, slot):
+    """``sum_k ph_k q_k`` at a step end, ``row`` 0 (start) or 2 (end), without interpolation."""
+    x = 0.0
+    for k in range(ph.shape[0]):
+        x += ph[k] * Y[row, slot[k]]
+    return x
+
+
+@_jit_inline
+def _dot(a, b):
+    x = 0.0
+    for k in range(a.shape[0]):
+        x += a[k] * b[k]
+    return x
+
+
+@_jit
+def _solve(inertia, b, a_work, b_work, x):
+    """x = inertia^-1 b (K x K, symmetric positive definite; ``inertia`` and ``b`` kept)."""
+    a_work[:, :] = inertia
+    b_work[:] = b
+    solve_spd(a_work, b_work, x)
+
+
+@_jit
+def _walker_rk4(w, fx, fy, te, dt, t0, hs, Y, out, k1, k2, k3, k4, tmp, xs_shift, xsd_shift,
+                ph, slot):
+    """One RK4 step of one walker from ``te`` to ``te + dt`` on the step's deck trajectory.
+
+    The deck under its foot (weights ``ph``, :func:`_deck_x`) moves as the step's dense output
+    plus ``xs_shift + xsd_shift (t - te)``. Returns the leg force factor lam at the end.
     """
     for i in range(6):
         tmp[i] = w[i]
@@ -133,9 +216,9 @@ def _walker_rk4(w, fx, fy, te, dt, t0, hs, Y, out, k1, k2, k3, k4, tmp, xs_shift
     for st in range(4):
         tc = te + nodes[st] * dt
         s = (tc - t0) / hs
-        xs = _dpos(Y, hs, s, 0, 1) + xs_shift + xsd_shift * (tc - te)
-        xsd = _dvel(Y, hs, s, 0, 1) + xsd_shift
-        xsdd = _dacc(Y, hs, s, 0, 1)
+        xs = _deck_x(Y, hs, s, ph, slot) + xs_shift + xsd_shift * (tc - te)
+        xsd = _deck_v(Y, hs, s, ph, slot) + xsd_shift
+        xsdd = _deck_a(Y, hs, s, ph, slot)
         if st == 0:
             walker_rates(tmp, 0, fx, fy, xs, xsd, xsdd, k1)
             for i in range(6):
@@ -154,9 +237,9 @@ def _walker_rk4(w, fx, fy, te, dt, t0, hs, Y, out, k1, k2, k3, k4, tmp, xs_shift
         out[i] = w[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     t1 = te + dt
     s = (t1 - t0) / hs
-    xs = _dpos(Y, hs, s, 0, 1) + xs_shift + xsd_shift * dt
-    xsd = _dvel(Y, hs, s, 0, 1) + xsd_shift
-    xsdd = _dacc(Y, hs, s, 0, 1)
+    xs = _deck_x(Y, hs, s, ph, slot) + xs_shift + xsd_shift * dt
+    xsd = _deck_v(Y, hs, s, ph, slot) + xsd_shift
+    xsdd = _deck_a(Y, hs, s, ph, slot)
     return walker_rates(out, 0, fx, fy, xs, xsd, xsdd, k1), xs
 
 
@@ -168,8 +251,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
 
     Arrays as in :func:`mjbridge.analytic.fast.advance`, for the P walkers on the deck only
     (compact); ``ids`` maps them to walker numbers, which the samples (columns of the whole
-    crowd) and the footstep log use. ``fstate[0]`` and ``t_stop`` lie on the time grid of ``h``
-    and ``sample_dt`` is a whole number of grid steps.
+    crowd, a span's modes 2..K and TMDs after them) and the footstep log use. ``fstate[0]`` and
+    ``t_stop`` lie on the time grid of ``h`` and ``sample_dt`` is a whole number of grid steps.
 
     Args:
         falls: (P,) int64 output: 1 for each walker (compact index) that fell in the last step.
@@ -177,9 +260,11 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
         fall_time: (P,) output: its fall time.
         extra_work: (P, 2) positive / negative work per unit mass done on each walker's stance
             leg by the other walkers' heel strikes (as in :func:`hybrid.step_jump`: an event's
-            push-off ``d_push`` and bridge jump ``D`` do ``-D d_push u_ix^2 / 2`` on leg i),
-            taken with the legs at the end of the step; a stepping walker's entry goes into its
-            footstep row and restarts at zero.
+            push-off ``d_push`` and deck jump ``D`` do ``-(phi_i . D) (phi_i . d_push)
+            u_ix^2 / 2`` on leg i), taken with the legs at the end of the step; split by sign
+            per event where the deck has one coordinate (bridge, one-mode span), per step
+            (the step's sum on the leg) on a span of several modes. A stepping walker's entry
+            goes into its footstep row and restarts at zero.
 
     Returns:
         The status (``ST_DONE``, ``ST_FELL`` after the step in which someone fell, or
@@ -188,6 +273,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
     n = y.shape[0]
     p = mass.shape[0]
     kind = surf[SURF_KIND]
+    span = kind == SPAN
+    coupled = kind == BRIDGE or span  # a deck that moves with the walkers
     Y = np.empty((5, n))
     y0 = Y[0]
     f0 = Y[1]
@@ -201,16 +288,49 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
     lam0 = np.empty(p)
     lam1 = np.empty(p)
     lamw = np.empty(p)
-    own_v = np.zeros(p)
-    own_x = np.zeros(p)
+    # the deck's coordinates: the bridge's X, or a span's K modes (M_k the modal masses)
+    nm = int(surf[S_NMODES]) if span else 1
+    wend = n - span_extra(surf) if span else n  # 2 + 6P, where a span's modes 2..K begin
+    slot = np.zeros(nm, dtype=np.int64)
+    m_deck = np.empty(nm)
+    for k in range(nm):
+        if span:
+            slot[k] = mode_slot(k, wend)
+            m_deck[k] = surf[int(surf[S_TAIL]) + MODE_FIELDS * k + M_MASS]
+        else:
+            m_deck[k] = surf[S_MASS]
+    phi = np.empty((p, nm))  # each walker's weights at its stance foot, and at its planned one
+    phi_plan = np.empty((p, nm))
+    for j in range(p):
+        _shape_row(surf, span, j, p, foot[j, 1], phi[j])
+        _shape_row(surf, span, j, p, plan[j, 1], phi_plan[j])
+    ph_new = np.empty(nm)
+    added = np.zeros((nm, nm))  # the walkers' added inertia on the deck's coordinates
+    inertia = np.empty((nm, nm))
+    amat = np.empty((nm, nm))
+    a_work = np.empty((nm, nm))
+    b_work = np.empty(nm)
+    rhs = np.empty(nm)
+    sol = np.empty(nm)
+    q_push = np.empty(nm)
+    q_jump = np.empty(nm)
+    df0 = np.empty(nm)
+    df1 = np.empty(nm)
+    s_v = np.zeros(nm)
+    s_x = np.zeros(nm)
+    own_v = np.zeros((p, nm))
+    own_x = np.zeros((p, nm))
     own_pos = np.zeros(p)  # the work of a walker's own events in the step (not on its own leg)
     own_neg = np.zeros(p)
+    several = nm > 1  # the other legs' work of a step as a K x K form (extra_work)
+    ev_form = np.zeros((nm, nm))
+    own_form = np.zeros((p, nm, nm)) if several else np.zeros((1, nm, nm))
     stepped = np.zeros(p, dtype=np.int64)
     mid_j = np.zeros(p, dtype=np.int64)  # the step's mid-stance events: walker, fraction
     mid_s = np.zeros(p)
-    hs_t = np.zeros(p)  # the step's heel strikes: time, bridge jump, rate of its force change
-    hs_jump = np.zeros(p)
-    hs_rate = np.zeros(p)
+    hs_t = np.zeros(p)  # the step's heel strikes: time, deck jump, rate of its force change
+    hs_jump = np.zeros((p, nm))
+    hs_rate = np.zeros((p, nm))
     w = np.empty(6)
     wout = np.empty(6)
     a1 = np.empty(6)
@@ -226,8 +346,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
     y0[:] = y
     measure = ctrl[C_MEASURE]
     ctr[CT_STATUS] = ST_RUNNING
-    m_deck = surf[S_MASS]
     quick_scan = measure == MEASURE_MIDSTANCE and ctrl[C_STEPEND] == END_LEG_LENGTH
+    samp_extra = 2 + NB * samp_foot.shape[1]  # a span's modes 2..K and TMDs in the samples
     while True:
         if gi >= gi_stop:
             ctr[CT_STATUS] = ST_DONE
@@ -241,6 +361,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
             samp_t[k] = k * sample_dt
             samp_y[k, 0] = y0[0]
             samp_y[k, 1] = y0[1]
+            for i in range(wend, n):
+                samp_y[k, samp_extra + i - wend] = y0[i]
             for j in range(p):
                 b = 2 + NB * j
                 c = 2 + NB * ids[j]
@@ -258,18 +380,32 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
         rk4(t0, y0, f0, hs, foot, mass, surf, y1, dy, k2, k3, k4, tmp, lamw)
         flow(t1, y1, foot, mass, surf, f1, lam1)
         ctr[CT_RK4] += 1
-        # the other walkers' added inertia, at the start of the step
-        added = 0.0
-        if kind == BRIDGE:
+        # the walkers' added inertia, at the start of the step
+        if coupled:
+            for r in range(nm):
+                for c in range(nm):
+                    added[r, c] = 0.0
             for j in range(p):
                 b = 2 + NB * j
-                rx = y0[b] - foot[j, 0] - y0[0]
+                rx = y0[b] - foot[j, 0] - _deck_at(Y, 0, phi[j], slot)
                 ry = y0[b + 1] - foot[j, 1]
                 rz = y0[b + 2]
-                added += mass[j] * rx * rx / (rx * rx + ry * ry + rz * rz)
-        s_v = 0.0
-        s_x = 0.0
-        ev_pos = 0.0  # the step's events' work on the other legs, per unit u_ix^2
+                wj = mass[j] * rx * rx / (rx * rx + ry * ry + rz * rz)
+                for r in range(nm):
+                    for c in range(nm):
+                        added[r, c] += wj * phi[j, r] * phi[j, c]
+            for r in range(nm):
+                for c in range(nm):
+                    inertia[r, c] = added[r, c]
+                inertia[r, r] = m_deck[r] + added[r, r]
+        for r in range(nm):
+            s_v[r] = 0.0
+            s_x[r] = 0.0
+        if several:
+            for r in range(nm):
+                for c in range(nm):
+                    ev_form[r, c] = 0.0
+        ev_pos = 0.0  # the step's events' work on the other legs, per unit (phi u_ix)^2
         ev_neg = 0.0
         nfell = 0
         nmid = 0
@@ -286,8 +422,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 if not maybe and armed[j] == 0:
                     maybe = Y[0, b + 1] - foot[j, 1] <= 0.0 < Y[2, b + 1] - foot[j, 1]
                 elif not maybe:  # hybrid.heel_strike_guard, written out (no call)
-                    xa = Y[0, 0] if kind == BRIDGE else 0.0
-                    xb = Y[2, 0] if kind == BRIDGE else 0.0
+                    xa = _deck_at(Y, 0, phi_plan[j], slot) if coupled else 0.0
+                    xb = _deck_at(Y, 2, phi_plan[j], slot) if coupled else 0.0
                     ga = ((Y[0, b] - plan[j, 0] - xa) ** 2 + (Y[0, b + 1] - plan[j, 1]) ** 2
                           + Y[0, b + 2] ** 2 - 1.0)
                     gb = ((Y[2, b] - plan[j, 0] - xb) ** 2 + (Y[2, b + 1] - plan[j, 1]) ** 2
@@ -301,8 +437,8 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 if ev == EV_NONE or s > 1.0:
                     break
                 te = t0 + s * hs
-                xs = _dpos(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
-                xsd = _dvel(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+                xs = _deck_x(Y, hs, s, phi[j], slot) if coupled else 0.0
+                xsd = _deck_v(Y, hs, s, phi[j], slot) if coupled else 0.0
                 if ev == EV_MID:  # planned below, once the step's heel strikes are known
                     mid_j[nmid] = j
                     mid_s[nmid] = s
@@ -321,21 +457,22 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 if measure == MEASURE_STEP_END:
                     measure_and_plan(j, w[0], w[1], w[3], w[4], xs, xsd, foot, line_x, gait,
                                      ctrl, plan)
+                    _shape_row(surf, span, j, p, plan[j, 1], phi_plan[j])
                 fx0 = foot[j, 0]
                 fy0 = foot[j, 1]
-                xsdd = _dacc(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+                xsdd = _deck_a(Y, hs, s, phi[j], slot) if coupled else 0.0
                 lam_old = walker_rates(w, 0, fx0, fy0, xs, xsd, xsdd, a1)
                 f_old_te = -mass[j] * lam_old * (w[0] - fx0 - xs)
-                # a. push-off along the old leg
+                # a. push-off along the old leg; the deck takes its reaction at the old foot
                 ux, uy, uz, _ = _leg(w, fx0, fy0, xs)
                 c_before = ux * (w[3] - xsd) + uy * w[4] + uz * w[5]
                 push = plan[j, 2]
                 w[3] += push * ux
                 w[4] += push * uy
                 w[5] += push * uz
-                d_push = 0.0
-                if kind == BRIDGE:
-                    d_push = -mass[j] * push * ux / m_deck
+                for r in range(nm):
+                    q_push[r] = -mass[j] * push * ux * phi[j, r] / m_deck[r] if coupled else 0.0
+                d_push = _dot(phi[j], q_push)
                 c_after = ux * (w[3] - xsd - d_push) + uy * w[4] + uz * w[5]
                 row = ctr[CT_STEPS]
                 steps[row, F_TIME] = te
@@ -352,16 +489,40 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 foot[j, 1] = plan[j, 1]
                 steps[row, F_FOOT_X] = plan[j, 0]
                 steps[row, F_FOOT_Y] = plan[j, 1]
-                # c. heel strike: the new leg's rate and every other stance leg's rate zero
-                ux, uy, uz, longest = _leg(w, foot[j, 0], foot[j, 1], xs)
-                c = ux * (w[3] - xsd - d_push) + uy * w[4] + uz * w[5]
-                jump = 0.0
-                if kind == BRIDGE:
-                    others = added - mass[j] * (y0[b] - fx0 - y0[0]) ** 2 / (
-                        (y0[b] - fx0 - y0[0]) ** 2 + (y0[b + 1] - fy0) ** 2 + y0[b + 2] ** 2)
-                    d_proj = ((mass[j] * ux * c - d_push * others)
-                              / (m_deck + others + mass[j] * ux * ux))
-                    jump = d_push + d_proj
+                for r in range(nm):
+                    ph_new[r] = phi_plan[j, r]
+                xs_n = xs
+                xsd_n = xsd
+                xsdd_n = xsdd
+                if span:  # the deck under the new foot
+                    xs_n = _deck_x(Y, hs, s, ph_new, slot)
+                    xsd_n = _deck_v(Y, hs, s, ph_new, slot)
+                    xsdd_n = _deck_a(Y, hs, s, ph_new, slot)
+                # c. heel strike: the new leg's rate and every other stance leg's rate zero,
+                # the others' through their added inertia (module docstring)
+                ux, uy, uz, longest = _leg(w, foot[j, 0], foot[j, 1], xs_n)
+                d_push_n = _dot(ph_new, q_push) if span else d_push
+                c = ux * (w[3] - xsd_n - d_push_n) + uy * w[4] + uz * w[5]
+                jump_n = 0.0
+                if coupled:
+                    rxo = y0[b] - fx0 - _deck_at(Y, 0, phi[j], slot)
+                    wj = mass[j] * rxo ** 2 / (rxo ** 2 + (y0[b + 1] - fy0) ** 2 + y0[b + 2] ** 2)
+                    mj = mass[j] * ux * c
+                    mu = mass[j] * ux * ux
+                    for r in range(nm):
+                        acc = 0.0
+                        for cc in range(nm):
+                            others = added[r, cc] - wj * phi[j, r] * phi[j, cc]
+                            amat[r, cc] = others + mu * ph_new[r] * ph_new[cc]
+                            acc += q_push[cc] * others
+                        amat[r, r] = m_deck[r] + (added[r, r] - wj * phi[j, r] * phi[j, r]) \
+                            + mu * ph_new[r] * ph_new[r]
+                        rhs[r] = mj * ph_new[r] - acc
+                    solve_spd(amat, rhs, sol)
+                    d_proj = _dot(ph_new, sol)
+                    for r in range(nm):
+                        q_jump[r] = q_push[r] + sol[r]
+                    jump_n = _dot(ph_new, q_jump)
                     dv = d_proj * ux - c
                 else:
                     dv = -c
@@ -379,55 +540,76 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                     falls[j] = 1
                     fall_reason[j] = FALL_REACH
                     nfell += 1
-                # walker j alone from te to the end of the step, with its own jump of the bridge
+                # walker j alone from te to the end of the step, with its own jump of the deck
                 dt = t1 - te
                 f_new_te = 0.0
-                if kind == BRIDGE:
-                    lam_new = walker_rates(w, 0, foot[j, 0], foot[j, 1], xs, xsd + jump, xsdd, a1)
-                    f_new_te = -mass[j] * lam_new * (w[0] - foot[j, 0] - xs)
+                if coupled:
+                    lam_new = walker_rates(w, 0, foot[j, 0], foot[j, 1], xs_n, xsd_n + jump_n,
+                                           xsdd_n, a1)
+                    f_new_te = -mass[j] * lam_new * (w[0] - foot[j, 0] - xs_n)
                 if dt > 0.0:
                     lam_end, xs1 = _walker_rk4(w, foot[j, 0], foot[j, 1], te, dt, t0, hs, Y, wout,
-                                               a1, a2, a3, a4, atmp, 0.0, jump)
+                                               a1, a2, a3, a4, atmp, 0.0, jump_n, ph_new, slot)
                 else:
                     for q in range(6):
                         wout[q] = w[q]
-                    lam_end = lam_new if kind == BRIDGE else 0.0
-                    xs1 = xs
+                    lam_end = lam_new if coupled else 0.0
+                    xs1 = xs_n
                 for q in range(6):
                     y1[b + q] = wout[q]
-                if kind == BRIDGE:
-                    # j's leg force on the deck over the rest of the step: new foot minus old
+                if coupled:
+                    # j's leg force on the deck over the rest of the step: new foot minus old,
+                    # each mode weighted at the foot, over the deck's effective inertia
                     f_new_t1 = -mass[j] * lam_end * (wout[0] - foot[j, 0] - xs1)
-                    f_old_t1 = -mass[j] * lam1[j] * (Y[2, b] - fx0 - Y[2, 0])
-                    inertia = m_deck + added
-                    df0 = f_new_te - f_old_te
-                    df1 = f_new_t1 - f_old_t1
-                    s_v += jump + 0.5 * dt * (df0 + df1) / inertia
-                    s_x += jump * dt + dt * dt * (df0 / 3.0 + df1 / 6.0) / inertia
-                    own_v[j] = jump
-                    own_x[j] = jump * dt
-                    work = -0.5 * jump * d_push
-                    if work > 0.0:
-                        ev_pos += work
-                        own_pos[j] += work
+                    f_old_t1 = -mass[j] * lam1[j] * (Y[2, b] - fx0 - _deck_at(Y, 2, phi[j], slot))
+                    for r in range(nm):
+                        df0[r] = ph_new[r] * f_new_te - phi[j, r] * f_old_te
+                        df1[r] = ph_new[r] * f_new_t1 - phi[j, r] * f_old_t1
+                    for r in range(nm):
+                        rhs[r] = 0.5 * dt * (df0[r] + df1[r])
+                    _solve(inertia, rhs, a_work, b_work, sol)
+                    for r in range(nm):
+                        s_v[r] += q_jump[r] + sol[r]
+                        own_v[j, r] = q_jump[r]
+                        own_x[j, r] = q_jump[r] * dt
+                    for r in range(nm):
+                        rhs[r] = dt * dt * (df0[r] / 3.0 + df1[r] / 6.0)
+                    _solve(inertia, rhs, a_work, b_work, sol)
+                    for r in range(nm):
+                        s_x[r] += q_jump[r] * dt + sol[r]
+                    _solve(inertia, df0, a_work, b_work, sol)
+                    for r in range(nm):
+                        hs_jump[nheel, r] = q_jump[r]
+                        hs_rate[nheel, r] = sol[r]
+                    if several:  # -(phi.D)(phi.d_push)/2 as a symmetric form
+                        for r in range(nm):
+                            for cc in range(nm):
+                                f = -0.25 * (q_jump[r] * q_push[cc] + q_push[r] * q_jump[cc])
+                                ev_form[r, cc] += f
+                                own_form[j, r, cc] = f
                     else:
-                        ev_neg += work
-                        own_neg[j] += work
+                        work = -0.5 * q_jump[0] * q_push[0]
+                        if work > 0.0:
+                            ev_pos += work
+                            own_pos[j] += work
+                        else:
+                            ev_neg += work
+                            own_neg[j] += work
                     stepped[j] = 1
                     hs_t[nheel] = te
-                    hs_jump[nheel] = jump
-                    hs_rate[nheel] = df0 / inertia
                     nheel += 1
+                    for r in range(nm):
+                        phi[j, r] = ph_new[r]
                 break
-        # Mid-stance plans: the controller senses the bridge and its own body with the heel
-        # strikes earlier in the step applied (the bridge velocity enters the plan directly).
+        # Mid-stance plans: the controller senses the deck and its own body with the heel
+        # strikes earlier in the step applied (the deck velocity enters the plan directly).
         for m in range(nmid):
             j = mid_j[m]
             s = mid_s[m]
             b = 2 + NB * j
             te = t0 + s * hs
-            xs = _dpos(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
-            xsd = _dvel(Y, hs, s, 0, 1) if kind == BRIDGE else 0.0
+            xs = _deck_x(Y, hs, s, phi[j], slot) if coupled else 0.0
+            xsd = _deck_v(Y, hs, s, phi[j], slot) if coupled else 0.0
             bx = _dpos(Y, hs, s, b, b + 3)
             by = _dpos(Y, hs, s, b + 1, b + 4)
             bxd = _dvel(Y, hs, s, b, b + 3)
@@ -437,8 +619,9 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
             for e in range(nheel):
                 if hs_t[e] < te:
                     lag = te - hs_t[e]
-                    dv += hs_jump[e] + hs_rate[e] * lag
-                    dx += hs_jump[e] * lag + 0.5 * hs_rate[e] * lag * lag
+                    for r in range(nm):
+                        dv += phi[j, r] * (hs_jump[e, r] + hs_rate[e, r] * lag)
+                        dx += phi[j, r] * (hs_jump[e, r] * lag + 0.5 * hs_rate[e, r] * lag * lag)
             if dv != 0.0 or dx != 0.0:
                 rx = bx - foot[j, 0] - xs
                 ry = by - foot[j, 1]
@@ -451,6 +634,7 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 xs += dx
                 xsd += dv
             measure_and_plan(j, bx, by, bxd, byd, xs, xsd, foot, line_x, gait, ctrl, plan)
+            _shape_row(surf, span, j, p, plan[j, 1], phi_plan[j])
             armed[j] = 1
             ctr[CT_MIDSTANCES] += 1
             # The rest of the step for this walker: a fall is taken here; a heel strike this
@@ -462,42 +646,56 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
                 falls[j] = 1
                 fall_reason[j] = FALL_HEIGHT if ev == EV_FALL_HEIGHT else FALL_TENSION
                 nfell += 1
-        # the bridge and every stance leg take the step's corrections
-        if kind == BRIDGE and (s_v != 0.0 or s_x != 0.0):
+        # the deck and every stance leg take the step's corrections
+        if coupled and nheel > 0:
             for j in range(p):
                 b = 2 + NB * j
-                cv = s_v
-                cx = s_x
-                wp = ev_pos
-                wn = ev_neg
-                if stepped[j] == 1:
-                    cv -= own_v[j]
-                    cx -= own_x[j]
-                    wp -= own_pos[j]
-                    wn -= own_neg[j]
-                    own_pos[j] = 0.0
-                    own_neg[j] = 0.0
-                    stepped[j] = 0
-                rx = y1[b] - foot[j, 0] - y1[0]
+                cv = 0.0
+                cx = 0.0
+                for r in range(nm):
+                    if stepped[j] == 1:
+                        cv += phi[j, r] * (s_v[r] - own_v[j, r])
+                        cx += phi[j, r] * (s_x[r] - own_x[j, r])
+                    else:
+                        cv += phi[j, r] * s_v[r]
+                        cx += phi[j, r] * s_x[r]
+                rx = y1[b] - foot[j, 0] - _deck_at(Y, 2, phi[j], slot)
                 ry = y1[b + 1] - foot[j, 1]
                 rz = y1[b + 2]
                 r2 = rx * rx + ry * ry + rz * rz
                 fx_ = rx / r2
-                extra_work[j, 0] += wp * fx_ * rx
-                extra_work[j, 1] += wn * fx_ * rx
+                if several:
+                    wq = 0.0
+                    for r in range(nm):
+                        for cc in range(nm):
+                            f = ev_form[r, cc]
+                            if stepped[j] == 1:
+                                f -= own_form[j, r, cc]
+                            wq += phi[j, r] * f * phi[j, cc]
+                    if wq > 0.0:
+                        extra_work[j, 0] += wq * fx_ * rx
+                    else:
+                        extra_work[j, 1] += wq * fx_ * rx
+                else:
+                    wp = ev_pos
+                    wn = ev_neg
+                    if stepped[j] == 1:
+                        wp -= own_pos[j]
+                        wn -= own_neg[j]
+                    extra_work[j, 0] += wp * phi[j, 0] * phi[j, 0] * fx_ * rx
+                    extra_work[j, 1] += wn * phi[j, 0] * phi[j, 0] * fx_ * rx
+                own_pos[j] = 0.0
+                own_neg[j] = 0.0
+                stepped[j] = 0
                 y1[b] += cx * fx_ * rx
                 y1[b + 1] += cx * fx_ * ry
                 y1[b + 2] += cx * fx_ * rz
                 y1[b + 3] += cv * fx_ * rx
                 y1[b + 4] += cv * fx_ * ry
                 y1[b + 5] += cv * fx_ * rz
-            y1[0] += s_x
-            y1[1] += s_v
-        else:
-            for j in range(p):
-                stepped[j] = 0
-                own_pos[j] = 0.0
-                own_neg[j] = 0.0
+            for r in range(nm):
+                y1[slot[r]] += s_x[r]
+                y1[slot[r] + 1] += s_v[r]
         gi += 1
         t0 = t1
         y0[:] = y1
