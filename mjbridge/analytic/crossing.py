@@ -9,11 +9,18 @@ it neither moves with the deck nor forces it, and taking it off at the next chec
 ``CHECK`` time units, on the time grid) changes nothing in the deck's motion. The schedule's own
 departures (first in, first out) and falls take walkers off as on the bridge.
 
-Between arrivals, departures and checks the walkers on the deck are integrated by the fast path
-(:func:`mjbridge.analytic.fast.advance`) or the accurate path
-(:func:`mjbridge.analytic.accurate.advance_accurate`, to bound the fast path's error), both
-exact in the events (every heel strike projects every stance leg with the modal mass matrix),
-so the cost per event grows with the crowd on the deck.
+Between arrivals, departures and checks the walkers on the deck are integrated with one of the
+couplings of :mod:`mjbridge.analytic.engine`, by the rule of
+:func:`mjbridge.analytic.couplings.coupling` with the run's N walkers in place of P:
+
+* ``exact``: the fast path (:func:`mjbridge.analytic.fast.advance`) or the accurate path
+  (:func:`mjbridge.analytic.accurate.advance_accurate`, to bound the fast path's error), both
+  exact in the events (every heel strike projects every stance leg with the modal mass matrix),
+  so the cost per event grows with the crowd on the deck;
+* ``deferred`` (from :data:`~mjbridge.analytic.couplings.DEFERRED_FROM` walkers on): the
+  individual engine's core (:func:`mjbridge.analytic.individual.advance`), a heel strike
+  applied to its own walker, the modes and the other legs corrected once per grid step, O(1)
+  per event; a walker who falls steps off at the end of that grid step.
 """
 
 from __future__ import annotations
@@ -26,7 +33,8 @@ import numpy as np
 from tqdm import tqdm
 
 from mjbridge import core, runcontrol
-from mjbridge.analytic import fast
+from mjbridge.analytic import fast, individual
+from mjbridge.analytic.couplings import coupling
 from mjbridge.core import NB, NCTR, NFOOT, CrowdModel, CrowdState, Recorder
 from mjbridge.crowd import (
     CHECK,
@@ -68,8 +76,8 @@ class _Log:
 
 
 def _advance_fast(model, state, t_stop, h, log):
-    """The fast path from ``state`` to ``t_stop`` or a fall: ``(status, fall)``, the fall's
-    walker an index into ``model``."""
+    """The fast path from ``state`` to ``t_stop`` or a fall: ``(status, falls)``, the falls'
+    walkers indices into ``model``."""
     tstate = np.array([state.t, math.nan, math.nan])  # (the third: a pause's grid)
     while True:
         status = fast.advance(
@@ -83,30 +91,64 @@ def _advance_fast(model, state, t_stop, h, log):
             break
         log.grow_steps()
     state.t = float(tstate[0])
-    fall = None
+    falls = []
     if status == core.ST_FELL:
         log.fall_time = tstate[1]
-        fall = core.fall_from(log)
-    return status, fall
+        falls.append(core.fall_from(log))
+    return status, falls
+
+
+def _advance_deferred(model, state, t_stop, h, log):
+    """The deferred coupling from ``state`` to ``t_stop`` or the end of the grid step in which
+    some walkers fell: ``(status, falls)``, the falls' walkers indices into ``model``."""
+    n = model.groups
+    ids = np.arange(n, dtype=np.int64)
+    fell = np.zeros(n, dtype=np.int64)
+    reason = np.zeros(n, dtype=np.int64)
+    fall_t = np.zeros(n)
+    fstate = np.array([state.t, 0.0])
+    gi_stop = round(t_stop / h)
+    per_call = runcontrol.steps_per_call(n)
+    while True:  # calls of about one work budget (runcontrol), on the grid: the same result
+        gi = round(fstate[0] / h)
+        chunk = gi_stop if gi_stop - gi <= per_call else gi + per_call
+        status = individual.advance(
+            fstate, state.y, state.foot, state.plan, state.armed, state.t_hs, ids, model.mass,
+            model.line_x, model.gait, model.surf, model.ctrl, h, chunk * h, log.sample_dt,
+            log.t, log.y, log.foot, log.plan, log.armed, log.steps, log.ctr, fell, reason,
+            fall_t, state.extra_work)
+        if status == core.ST_CAPACITY:
+            log.grow_steps()
+            continue
+        if status == core.ST_DONE and chunk < gi_stop:
+            continue
+        break
+    state.t = float(fstate[0])
+    falls = [Fall(int(i), float(fall_t[i]), core.FALL_REASONS[int(reason[i])])
+             for i in np.flatnonzero(fell)]
+    return status, falls
 
 
 def simulate_crossing(scenario: Scenario, *, progress: bool = False,
-                      accurate: AccurateEngine | None = None) -> Result:
+                      accurate: AccurateEngine | None = None, choice: str = "auto") -> Result:
     """Run the individual walkers of ``scenario`` crossing its span (module docstring) on the
-    analytic engine's fast path, or on its accurate path at ``accurate``'s tolerances."""
-    if accurate is None:
-        engine, advance = "analytic", _advance_fast
-    else:
-        engine = accurate.name
-
-        def advance(model, state, t_stop, h, log):
-            return accurate.advance_to(model, state, t_stop, log)
+    analytic engine's fast path with the coupling ``choice`` (``auto``, ``exact`` or
+    ``deferred``), or on its accurate path at ``accurate``'s tolerances (exact)."""
     h = scenario.run.timestep
     duration = scenario.run.duration
     dt = scenario.run.sample_interval
     check_individual(scenario)
     rng = scenario.rng()
     model, arrivals = draw_walkers(scenario, rng)
+    if accurate is not None:
+        engine, mode = accurate.name, "exact"
+
+        def advance(model, state, t_stop, h, log):
+            return accurate.advance_to(model, state, t_stop, log)
+    else:
+        engine = "analytic"
+        mode = coupling(scenario, model.groups, True, choice)
+        advance = _advance_deferred if mode == "deferred" else _advance_fast
     template = initial_state(scenario, model, rng)
     surf = crossing_surface(model.surf)
     length = float(surf[span_surface.S_LENGTH])
@@ -175,7 +217,7 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
                            t_hs)
         log.on_deck(n, state.y.size)
         k0, r0 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
-        status, fall = advance(sub, state, t_stop, h, log)
+        status, fell = advance(sub, state, t_stop, h, log)
         t, y, foot, plan, armed, t_hs = (state.t, state.y, state.foot, state.plan, state.armed,
                                          state.t_hs)
         k1, r1 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
@@ -189,11 +231,13 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
         body = y[2:end].reshape(n, NB).copy()
         q = np.concatenate([y[:2], y[end:]])
         if status == core.ST_FELL:
-            i = fall.biped
-            k = int(ids[i])
-            falls.append(Fall(k, fall.time, fall.reason))
-            schedule.fell(k)
-            keep(np.arange(n) != i)  # it steps off; the others go on from the fall's instant
+            for fall in fell:
+                k = int(ids[fall.biped])
+                falls.append(Fall(k, fall.time, fall.reason))
+                schedule.fell(k)
+            # it steps off; the others go on from the fall's instant (exact) or the end of its
+            # grid step (deferred)
+            keep(~np.isin(np.arange(n), [f.biped for f in fell]))
         if bar is not None:
             bar.n = round(t)
             bar.refresh()
@@ -224,7 +268,7 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
     deck_x, deck_v = span_surface.SURFACE.reference_deck(modes, surf)
     stats = {"midstance_events": int(ctr[core.CT_MIDSTANCES]),
              "footsteps": int(ctr[core.CT_STEPS]), "walkers": p,
-             "departed": schedule.departed, "crossed": departed, "coupling": "exact"}
+             "departed": schedule.departed, "crossed": departed, "coupling": mode}
     if engine == "analytic":
         stats.update(rk4_steps=int(ctr[core.CT_RK4]), timestep=h)
     else:

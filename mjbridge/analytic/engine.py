@@ -1,22 +1,25 @@
 """The analytic engine's fast path behind the engine interface (:class:`mjbridge.core.Engine`).
 
-A P-group crowd on the bridge runs with one of two couplings of a heel strike to the rest of the
-crowd:
+A P-group crowd on the bridge or a span runs with one of two couplings of a heel strike to the
+rest of the crowd:
 
 * ``exact`` (:func:`mjbridge.analytic.fast.advance`): every heel strike projects every stance
-  leg and the crowd's step goes on from the event, O(P) work per event;
+  leg (on a span with the modal mass matrix) and the crowd's step goes on from the event, O(P)
+  work per event;
 * ``deferred`` (:func:`mjbridge.analytic.individual.advance`, the groups as identical walkers
-  all on the deck from the start): the event's own biped is re-integrated, the bridge and the
-  other legs take its effect once per grid step, O(1) per event. Its error against the exact
-  handling is at most each event's bridge velocity jump held wrong for one step,
-  ``|dX| <= h sum_e |I_e| / M`` over the footsteps' lateral impulses, and the footstep sequence
-  is the same (``tests/test_engine.py`` checks both at P = 4 and 8).
+  all on the deck from the start): the event's own biped is re-integrated, the deck (the
+  bridge, or a span's modes) and the other legs take its effect once per grid step, O(1) per
+  event. Its error against the exact handling is at most each event's deck velocity jump held
+  wrong for one step, ``|dX| <= h sum_e |I_e| / M`` over the footsteps' lateral impulses (on a
+  span, mode k: ``|dq_k| <= h sum_e |I_e| |phi_k(u_e)| / M_k``), and the footstep sequence is
+  the same below the onset (``tests/test_deferred_coupling.py``, ``tests/test_span_walkers.py``).
 
 ``auto`` (the default) takes the deferred coupling from :data:`DEFERRED_FROM` groups on, where it
 is several times cheaper (benchmarks/README.md), for a recorded run whose sample interval and
 duration lie on the time grid; every other run (fewer groups, Poincare maps, other surfaces)
-takes the exact one, which stays the reference (the golden numbers are P = 4). The result's
-``stats["coupling"]`` says which ran.
+takes the exact one, which stays the reference (the golden numbers are P = 4). Individual
+walkers crossing a span follow the same rule with their number N in place of P
+(:mod:`mjbridge.analytic.crossing`). The result's ``stats["coupling"]`` says which ran.
 """
 
 from __future__ import annotations
@@ -29,6 +32,12 @@ import numpy as np
 from mjbridge import core, runcontrol
 from mjbridge.analytic import fast, individual
 from mjbridge.analytic import hybrid as hy
+from mjbridge.analytic.couplings import (  # noqa: F401 (DECKS, DEFERRED_FROM: the rule's)
+    COUPLINGS,
+    DECKS,
+    DEFERRED_FROM,
+    coupling,
+)
 from mjbridge.analytic.crossing import simulate_crossing
 from mjbridge.analytic.individual import simulate_individual
 from mjbridge.core import (
@@ -104,41 +113,6 @@ class FastRun(StateRun):
         }
         return build_result(self.scenario, self.model, self._state, rec, falls, "analytic", wall,
                             stats)
-
-
-# From this many groups on, a recorded P-group run on the bridge takes the deferred coupling
-# (module docstring). Below it the exact handling costs about as much per biped (32 us per biped
-# per time unit at P = 16, benchmarks/README.md) and stays the reference of every test.
-DEFERRED_FROM = 32
-COUPLINGS = ("auto", "exact", "deferred")
-
-
-def _on_grid(x: float, h: float) -> bool:
-    """Whether ``x`` is a whole number of steps ``h`` (False for a count beyond any run's)."""
-    n = x / h
-    return math.isfinite(n) and n < 1e15 and abs(n - round(n)) <= 1e-6
-
-
-def coupling(scenario: Scenario, groups: int, record: bool, choice: str = "auto") -> str:
-    """The coupling a run of ``groups`` bipeds takes: ``choice`` unless ``auto`` (module
-    docstring).
-
-    Raises:
-        MjbridgeError: ``deferred`` asked for a run it cannot take (not the bridge, not
-            recorded, or samples or duration off the time grid).
-    """
-    if choice not in COUPLINGS:
-        raise MjbridgeError(f"unknown coupling {choice!r}; choose from {', '.join(COUPLINGS)}")
-    h = scenario.run.timestep
-    fits = (scenario.surface.kind == "bridge" and record
-            and _on_grid(scenario.run.sample_interval, h) and _on_grid(scenario.run.duration, h))
-    if choice == "deferred" and not fits:
-        raise MjbridgeError("the deferred coupling runs recorded P-group crowds on the bridge "
-                            "whose run.sample_interval and run.duration are whole multiples of "
-                            "run.timestep")
-    if choice == "auto":
-        return "deferred" if fits and groups >= DEFERRED_FROM else "exact"
-    return choice
 
 
 class DeferredRun(StateRun):
@@ -236,7 +210,7 @@ class FastEngine(Engine):
 
     def simulate_individual(self, scenario: Scenario, *, progress: bool = False) -> Result:
         if scenario.surface.kind == "span":  # walkers crossing it
-            return simulate_crossing(scenario, progress=progress)
+            return simulate_crossing(scenario, progress=progress, choice=self.choice)
         return simulate_individual(scenario, progress=progress)
 
     # ------------------------------------------------------------------ the biped's laws
