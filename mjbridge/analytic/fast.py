@@ -250,22 +250,23 @@ def _surface_x(t, s, Y, h, surf):
 
 
 @_jit
-def rk4(t, y, f0, h, foot, mass, surf, out, dy, k2, k3, k4, tmp, lam):
+def rk4(t, y, f0, h, foot, mass, surf, out, dy, k2, k3, k4, tmp, lam, shapes=None):
     """One classical RK4 step of size ``h`` from ``(t, y)`` with ``f0 = flow(t, y)``.
 
-    Writes the new state to ``out`` and the increment ``out - y`` (before rounding) to ``dy``.
+    Writes the new state to ``out`` and the increment ``out - y`` (before rounding) to ``dy``;
+    ``shapes`` as for :func:`mjbridge.analytic.hybrid.flow`.
     """
     n = y.shape[0]
     hh = 0.5 * h
     for i in range(n):
         tmp[i] = y[i] + hh * f0[i]
-    flow(t + hh, tmp, foot, mass, surf, k2, lam)
+    flow(t + hh, tmp, foot, mass, surf, k2, lam, shapes)
     for i in range(n):
         tmp[i] = y[i] + hh * k2[i]
-    flow(t + hh, tmp, foot, mass, surf, k3, lam)
+    flow(t + hh, tmp, foot, mass, surf, k3, lam, shapes)
     for i in range(n):
         tmp[i] = y[i] + h * k3[i]
-    flow(t + h, tmp, foot, mass, surf, k4, lam)
+    flow(t + h, tmp, foot, mass, surf, k4, lam, shapes)
     for i in range(n):
         dy[i] = (h / 6.0) * (f0[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         out[i] = y[i] + dy[i]

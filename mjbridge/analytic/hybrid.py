@@ -106,7 +106,7 @@ def _leg_coupling(y, b, fx, fy, xs, xsd):
 
 
 @_jit
-def flow(t, y, foot, mass, surf, dydt, lam):
+def flow(t, y, foot, mass, surf, dydt, lam, shapes=None):
     """Single-stance equations of motion (MODEL.md, Stance).
 
     For each biped the leg vector is ``rho = r - foot_earth`` and its rate
@@ -123,11 +123,16 @@ def flow(t, y, foot, mass, surf, dydt, lam):
         surf: surface parameters, shape (NSURF,).
         dydt: output, shape (2 + 6P,).
         lam: output, leg force per unit mass per unit length, shape (P,); < 0 means tension.
+        shapes: on a span, phi_k at the stance feet (:func:`span_shapes`) if the caller keeps
+            them; else computed here.
     """
     p = mass.shape[0]
     kind = surf[SURF_KIND]
     if kind == SPAN:
-        span_flow(y, foot, mass, surf, dydt, lam)
+        if shapes is None:
+            span_flow(y, foot, mass, surf, dydt, lam)
+        else:
+            span_flow_at(y, foot, mass, surf, shapes, dydt, lam)
         return
     if kind == TREADMILL:
         xs, xsd, xsdd = prescribed_surface(t, surf)
@@ -172,6 +177,16 @@ def solve_spd(a, b, x):
 
 
 @_jit
+def span_shapes(surf, foot, phi):
+    """phi_k(u_i) of every mode at every biped's stance foot into ``phi`` (P, K)."""
+    p = foot.shape[0]
+    for j in range(p):
+        u = span_position(surf, j, p, foot[j, 1])
+        for k in range(phi.shape[1]):
+            phi[j, k] = span_phi(surf, k, u)
+
+
+@_jit
 def span_flow(y, foot, mass, surf, dydt, lam):
     """Single-stance equations on a span of K modes (:mod:`mjbridge.surfaces.span`).
 
@@ -187,11 +202,19 @@ def span_flow(y, foot, mass, surf, dydt, lam):
     tmd_flow`). One mode of shape 1 is :func:`flow`'s bridge, operation for operation. Arguments
     as for :func:`flow`.
     """
+    phi = np.empty((mass.shape[0], int(surf[S_NMODES])))
+    span_shapes(surf, foot, phi)
+    span_flow_at(y, foot, mass, surf, phi, dydt, lam)
+
+
+@_jit
+def span_flow_at(y, foot, mass, surf, phi, dydt, lam):
+    """:func:`span_flow` with the shapes at the stance feet given (:func:`span_shapes`: they
+    change only where a foot does)."""
     p = mass.shape[0]
     nm = int(surf[S_NMODES])
     end = 2 + NB * p
     tail = int(surf[S_TAIL])
-    phi = np.empty((p, nm))
     xs = np.empty(p)
     xsd = np.empty(p)
     a = np.zeros((nm, nm))
@@ -203,12 +226,10 @@ def span_flow(y, foot, mass, surf, dydt, lam):
         a[k, k] = surf[m + M_MASS]
         rhs[k] = -surf[m + M_DAMP] * y[i + 1] - surf[m + M_STIFF] * y[i]
     for j in range(p):
-        u = span_position(surf, j, p, foot[j, 1])
         x = 0.0
         xd = 0.0
         for k in range(nm):
-            f = span_phi(surf, k, u)
-            phi[j, k] = f
+            f = phi[j, k]
             i = mode_slot(k, end)
             x += f * y[i]
             xd += f * y[i + 1]

@@ -376,9 +376,9 @@ def advance(fstate, y, foot, plan, armed, t_hs, ids, mass, line_x, gait, surf, c
             ctr[CT_SAMPLE] = k + 1
         hs = h
         t1 = (gi + 1) * h
-        flow(t0, y0, foot, mass, surf, f0, lam0)
-        rk4(t0, y0, f0, hs, foot, mass, surf, y1, dy, k2, k3, k4, tmp, lamw)
-        flow(t1, y1, foot, mass, surf, f1, lam1)
+        flow(t0, y0, foot, mass, surf, f0, lam0, phi)
+        rk4(t0, y0, f0, hs, foot, mass, surf, y1, dy, k2, k3, k4, tmp, lamw, phi)
+        flow(t1, y1, foot, mass, surf, f1, lam1, phi)
         ctr[CT_RK4] += 1
         # the walkers' added inertia, at the start of the step
         if coupled:
