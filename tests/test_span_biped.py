@@ -1,6 +1,7 @@
 """The biped on a span of lateral modes (analytic fast path, ``--surface span``): the one-mode
 reduction to the bridge, modal orthogonality of the legs' forces, the modes' energy balance,
-determinism, saved modes, per-mode measures and the refusals."""
+determinism, saved modes, per-mode measures, the refusals, and the deferred coupling (O(1)
+work per heel strike) against the exact event handling."""
 
 from __future__ import annotations
 
@@ -13,11 +14,13 @@ import pytest
 from mjbridge import Result, Scenario
 from mjbridge.analysis import modes as mode_measures
 from mjbridge.analytic import hybrid as hy
+from mjbridge.analytic.engine import DEFERRED_FROM, FastEngine, coupling, simulate_fast
 from mjbridge.cli import main
 from mjbridge.core import G_PUSH, NB, NFOOT
 from mjbridge.crowd import setup
 from mjbridge.engines import simulate
 from mjbridge.errors import ResultError
+from mjbridge.result import FOOTSTEP_COLUMNS
 
 LENGTH = 81.0  # [m] = [l0] (l0 = 1 m)
 NL1 = {"frequency": 1.03, "damping_ratio": 0.0075, "modal_mass": 1.13e5}
@@ -392,3 +395,94 @@ def test_a_span_is_read_where_its_deck_moves_not_at_a_node():
                                                 rel=2e-3)
     assert s["regime"] == "periodic"
     assert s["dominant_frequency"] == pytest.approx(0.95 * units.TIME_UNIT_S, rel=1e-2)
+
+
+# -- the deferred coupling on a span (O(1) work per heel strike) ------------------------------
+
+LATERAL = [FOOTSTEP_COLUMNS.index("push_lateral"), FOOTSTEP_COLUMNS.index("heel_lateral")]
+
+
+def _modal_bound(run, sc) -> np.ndarray:
+    """(K,) bound on each mode's error of the deferred coupling: an event's velocity jump of
+    mode k, at most |I_e phi_k(u_e)| / M_k <= |I_e| / M_k (I_e the lateral impulses of its
+    push-off and heel strike on the deck, |phi_k| <= 1), held wrong for less than one step h
+    moves q_k by less than h |I_e| / M_k; summed over the events, h sum_e |I_e| / M_k (as on
+    the bridge, tests/test_deferred_coupling.py)."""
+    lateral = np.abs(run.footsteps[:, LATERAL].sum(axis=1)).sum()
+    return np.array([sc.run.timestep * lateral / m.mass
+                     for m in sc.surface.span.span().modes])
+
+
+def test_deferred_coupling_of_groups_on_a_span_converges_to_exact_handling():
+    """N = 100 in 8 groups spread along a span of two sine modes (below the onset; both modes
+    started): each heel strike projected onto every leg with the modal mass matrix (exact, at
+    h / 4 as the reference) and applied to its group alone with the modes and the other legs
+    corrected once per grid step (deferred). The footsteps are the same groups in the same
+    order; every mode's error is within its bound and shrinks at least linearly with h."""
+    sc = _two_sine_modes(placement="spread").with_updates({
+        "crowd.groups": 8, "crowd.pedestrians": 100.0, "surface.span.initial_displacement": 0.01,
+        "surface.span.initial_modes": {"L2": [0.005, 0.0]}})
+    model, state = setup(sc)
+    ref = simulate_fast(sc.with_updates({"run.timestep": 0.0025}), model=model, state=state,
+                        coupling="exact")
+    errors = []
+    for h in (0.01, 0.005):
+        s = sc.with_updates({"run.timestep": h})
+        run = simulate_fast(s, model=model, state=state, coupling="deferred")
+        assert run.stats["coupling"] == "deferred"
+        assert np.array_equal(run.footsteps[:, 1], ref.footsteps[:, 1])
+        err = np.abs(run.modes[:, :, 0] - ref.modes[:, :, 0]).max(axis=0)
+        assert np.all(err <= _modal_bound(run, s))
+        errors.append(err)
+    assert np.all(np.abs(ref.modes[:, :, 0]).max(axis=0) > 1e-3)  # both modes move
+    assert np.all(errors[1] <= 0.6 * errors[0])
+
+
+def _crossers(n: int, **updates) -> Scenario:
+    """``n`` walkers stepping onto a 20 m span of two sine modes one every 2 time units from
+    t = 0 and crossing it (about 50 time units) within the run."""
+    data = Scenario().with_updates({"run.duration": 100.0, "surface.kind": "span",
+                                    "walkers.arrivals": [2.0 * i for i in range(n)],
+                                    **updates}).to_dict()
+    data["surface"]["span"] = {"length": 20.0, "initial_displacement": 0.005,
+                               "initial_modes": {"L2": [0.002, 0.0]}, "modes": [
+        {"frequency": 1.03, "damping_ratio": 0.0075, "modal_mass": 2e4, "shape": 1},
+        {"frequency": 2.1, "damping_ratio": 0.01, "modal_mass": 2e4, "shape": 2}]}
+    return Scenario.from_dict(data)
+
+
+def test_deferred_coupling_of_walkers_crossing_a_span_converges_to_exact_handling():
+    """Walkers crossing a span, arriving and leaving: the same walkers and schedule with the
+    exact event handling (at h / 4) and with the deferred coupling. The same footsteps in the
+    same order, the same departures, each mode within its bound (as above), the error at
+    least halving with h."""
+    sc = _crossers(24)
+    ref = FastEngine("exact").simulate_individual(sc.with_updates({"run.timestep": 0.0025}))
+    assert ref.stats["coupling"] == "exact" and len(ref.stats["crossed"]) >= 5
+    errors = []
+    for h in (0.01, 0.005):
+        s = sc.with_updates({"run.timestep": h})
+        run = FastEngine("deferred").simulate_individual(s)
+        assert run.stats["coupling"] == "deferred"
+        assert np.array_equal(run.footsteps[:, 1], ref.footsteps[:, 1])
+        assert [k for k, _ in run.stats["crossed"]] == [k for k, _ in ref.stats["crossed"]]
+        err = np.abs(run.modes[:, :, 0] - ref.modes[:, :, 0]).max(axis=0)
+        assert np.all(err <= _modal_bound(run, s))
+        errors.append(err)
+    assert np.all(errors[1] <= 0.6 * errors[0])
+
+
+def test_span_runs_take_the_deferred_coupling_from_the_threshold_on():
+    """One rule (mjbridge.analytic.couplings): P-group crowds on a span and walkers crossing
+    it take the deferred coupling from DEFERRED_FROM groups (walkers) on, the exact one below
+    and for a Poincare map."""
+    short = {"run.duration": 4.0}
+    below = _crossers(DEFERRED_FROM - 1, **short)
+    assert simulate(below).stats["coupling"] == "exact"
+    assert simulate(_crossers(DEFERRED_FROM, **short)).stats["coupling"] == "deferred"
+    sc = _two_sine_modes(placement="spread").with_updates(short)
+    assert simulate_fast(sc.with_updates({"crowd.groups": DEFERRED_FROM})) \
+        .stats["coupling"] == "deferred"
+    assert simulate_fast(sc.with_updates({"crowd.groups": DEFERRED_FROM - 1})) \
+        .stats["coupling"] == "exact"
+    assert coupling(sc, 100, False) == "exact"
