@@ -1,7 +1,9 @@
-"""Cost of individual walkers (P = N) on the bridge: tables for benchmarks/README.md.
+"""Cost of individual walkers (P = N) on the bridge and of crowds on a span: tables for
+benchmarks/README.md.
 
-    python benchmarks/bench_crowd.py            # the table and the 2000-walker target run
+    python benchmarks/bench_crowd.py            # the tables and the 2000-walker target runs
     python benchmarks/bench_crowd.py --quick    # shorter runs
+    python benchmarks/bench_crowd.py --only span    # the span's table and target only
 
 1. Cost per walker per time unit against P, all walkers on the deck from t = 0: the individual
    engine (:func:`mjbridge.analytic.individual.simulate_individual`, O(1) work per heel strike)
@@ -13,6 +15,12 @@
    the deferred coupling (O(1) per heel strike, :mod:`mjbridge.analytic.engine`).
 2. The target runs: N = P = 2000 individual walkers, and N = P = 2000 groups, 1500 time units,
    their wall time and peak memory (tracemalloc: numpy's arrays; the samples dominate).
+3. ``span``: crowds on the Millennium north span (``millennium-north``, its modal mass scaled
+   with the crowd as the bridge's deck above): N = P groups spread along it walking in place,
+   and N individual walkers crossing it (held at about N on the span: one steps on every
+   crossing time / N, each replaced as it leaves), as ``simulate`` runs them (the deferred
+   coupling from ``engine.DEFERRED_FROM`` on), beside the exact event handling of the same
+   groups; and the target run of N = P = 2000 groups over 1500 time units.
 
 Wall times are ``time.perf_counter`` and CPU times ``time.process_time`` of one run after a
 warm-up (numba compiled). The machine may be shared: CPU times and the ratios within one table
@@ -31,6 +39,8 @@ from mjbridge import Scenario
 from mjbridge.analytic.engine import simulate_fast
 from mjbridge.analytic.individual import simulate_individual
 from mjbridge.crowd import draw_walkers, initial_state
+from mjbridge.engines import simulate
+from mjbridge.spans import span
 
 # The deck's modal mass, damping and stiffness scale with the crowd as if N / DECK_SCALE walkers
 # walked on the paper's deck: the same frequency and damping ratio, the crowd coupled to it but
@@ -140,16 +150,119 @@ def target(n: int, duration: float, sample_interval: float) -> None:
               f"| {peak / 2**20:.0f} | {arrays / 2**20:.0f} | {rms:.4g} |")
 
 
+SPAN = "millennium-north"
+
+
+def north(n: int, duration: float, sample_interval: float = 1.0) -> Scenario:
+    """N = P groups spread along the north span, walking in place, h = 0.01; the span's modal
+    mass (so its damping and stiffness) scaled with N as the bridge's deck in :func:`crowd`."""
+    mode = span(SPAN).modes[0]
+    return Scenario().with_updates({
+        "crowd.pedestrians": n, "crowd.groups": n, "run.duration": duration,
+        "run.sample_interval": sample_interval, "surface.kind": "span",
+        "surface.span.preset": SPAN, "surface.span.placement": "spread",
+        "surface.span.modes": {mode.name: {"modal_mass": mode.modal_mass.value * n
+                                           / DECK_SCALE}}})
+
+
+def crossers(n: int, duration: float, sample_interval: float = 1.0) -> Scenario:
+    """N individual walkers crossing the span of :func:`north` at the biped's speed: one steps
+    on every crossing time / N from t = 0, each replaced by a new walker as it leaves."""
+    sc = north(n, duration, sample_interval)
+    crossing = span(SPAN).length_nd / sc.biped.speed
+    arrivals = sorted(a for i in range(n) for m in range(int(duration / crossing) + 1)
+                      if (a := (i + 0.5) * crossing / n + m * crossing) < duration)
+    return sc.with_updates({"walkers.arrivals": arrivals, "walkers.speed_sd": 0.0,
+                            "crowd.groups": 1})
+
+
+def _on_deck(run) -> float:
+    """Walker-time on the span [time units]: each walker from its arrival to its departure,
+    fall or the run's end."""
+    end = np.full(run.arrival_times.shape, run.end_time)
+    gone = np.isfinite(run.departure_times)
+    end[gone] = run.departure_times[gone]
+    for f in run.falls:
+        end[f.biped] = min(end[f.biped], f.time)
+    return float(np.clip(end - run.arrival_times, 0.0, None).sum())
+
+
+def timed(fn, *args):
+    """``(result, wall seconds, cpu seconds)`` of ``fn(*args)``."""
+    w, c = time.perf_counter(), time.process_time()
+    run = fn(*args)
+    return run, time.perf_counter() - w, time.process_time() - c
+
+
+def table_span(ns, duration, exact_duration, exact_max_n) -> None:
+    print(f"\n### Cost per walker per time unit: crowds on the north span ({SPAN}, modal "
+          f"mass scaled with N), h = 0.01\n\nN = P groups spread along it over {duration:g} "
+          f"time units (exact event handling over {exact_duration:g}); N walkers crossing it "
+          f"over {duration:g}, per walker-time on the span\n")
+    print("| N | groups: coupling | groups cpu [s] | groups: cpu µs / walker / time unit "
+          "| groups: footsteps | exact event handling: cpu µs / walker / time unit "
+          "| crossing: coupling | crossing cpu [s] | walker-time on the span "
+          "| crossing: cpu µs / walker / time unit | crossing: footsteps | crossing: falls |")
+    print("|---:|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
+    simulate_fast(north(40, 2.0))
+    simulate_fast(north(8, 2.0))
+    simulate(crossers(40, 2.0))
+    g_costs, c_costs = [], []
+    for n in ns:
+        grun, _, gcpu = timed(simulate_fast, north(n, duration))
+        g_us = gcpu / n / duration * 1e6
+        g_costs.append(g_us)
+        ex = "—"
+        if n <= exact_max_n:
+            _, _, ecpu = timed(lambda sc: simulate_fast(sc, coupling="exact"),
+                               north(n, exact_duration))
+            ex = f"{ecpu / n / exact_duration * 1e6:.1f}"
+        crun, _, ccpu = timed(simulate, crossers(n, duration))
+        walker_time = _on_deck(crun)
+        c_us = ccpu / walker_time * 1e6
+        c_costs.append(c_us)
+        print(f"| {n} | {grun.stats['coupling']} | {gcpu:.2f} | {g_us:.2f} "
+              f"| {len(grun.footsteps)} | {ex} | {crun.stats['coupling']} | {ccpu:.2f} "
+              f"| {walker_time:.0f} | {c_us:.2f} | {len(crun.footsteps)} | {len(crun.falls)} |")
+    print(f"\nmax / min cost per walker per time unit: groups {max(g_costs) / min(g_costs):.2f}, "
+          f"crossing {max(c_costs) / min(c_costs):.2f}")
+
+
+def target_span(n: int, duration: float, sample_interval: float) -> None:
+    print(f"\n### Target: N = P = {n} groups on the north span, {duration:g} time units, "
+          f"samples every {sample_interval:g}\n")
+    print("| crowd | time units | coupling | wall [s] | cpu [s] | cpu µs / walker / time unit "
+          "| footsteps | falls | mode 1 RMS, final 200 [l0] |")
+    print("|---|---:|---|---:|---:|---:|---:|---:|---:|")
+    run, wall, cpu = timed(simulate_fast, north(n, duration, sample_interval))
+    q = run.modes[run.t >= duration - 200.0, 0, 0]
+    print(f"| {n} groups | {duration:g} | {run.stats['coupling']} | {wall:.1f} | {cpu:.1f} "
+          f"| {cpu / n / duration * 1e6:.2f} | {len(run.footsteps)} | {len(run.falls)} "
+          f"| {float(np.sqrt(np.mean(q ** 2))):.4g} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs")
+    ap.add_argument("--only", default="bridge,span",
+                    help="comma-separated: bridge (individual walkers and groups on the "
+                         "bridge), span (crowds on the north span)")
     args = ap.parse_args()
-    if args.quick:
-        table([40, 400, 2000], 25.0, 10.0, 400)
-        target(2000, 100.0, 1.0)
-    else:
-        table([40, 100, 200, 400, 1000, 2000], 100.0, 25.0, 2000)
-        target(2000, 1500.0, 1.0)
+    only = set(args.only.split(","))
+    if "bridge" in only:
+        if args.quick:
+            table([40, 400, 2000], 25.0, 10.0, 400)
+            target(2000, 100.0, 1.0)
+        else:
+            table([40, 100, 200, 400, 1000, 2000], 100.0, 25.0, 2000)
+            target(2000, 1500.0, 1.0)
+    if "span" in only:
+        if args.quick:
+            table_span([40, 400, 2000], 25.0, 10.0, 400)
+            target_span(2000, 100.0, 1.0)
+        else:
+            table_span([40, 100, 200, 400, 1000, 2000], 300.0, 25.0, 400)
+            target_span(2000, 1500.0, 1.0)
 
 
 if __name__ == "__main__":
