@@ -486,3 +486,26 @@ def test_span_runs_take_the_deferred_coupling_from_the_threshold_on():
     assert simulate_fast(sc.with_updates({"crowd.groups": DEFERRED_FROM - 1})) \
         .stats["coupling"] == "exact"
     assert coupling(sc, 100, False) == "exact"
+
+
+def test_deferred_coupling_on_a_span_above_the_onset():
+    """N = 600 in 8 groups spread along one sine mode (75 pedestrians each): the mode grows
+    from 0.01 l0 more than threefold in 100 time units. Heel strikes of different groups less
+    than one step apart may come in the other order (a later one sees an earlier one's effect
+    only at the end of the grid step); otherwise the footsteps are the same (each group the
+    same number, the same order outside such pairs), and the mode stays within its bound."""
+    sc = _span_scenario([dict(NL1, shape=1)], placement="spread").with_updates({
+        "crowd.groups": 8, "crowd.pedestrians": 600.0,
+        "surface.span.initial_displacement": 0.01})
+    model, state = setup(sc)
+    ref = simulate_fast(sc, model=model, state=state, coupling="exact")
+    run = simulate_fast(sc, model=model, state=state, coupling="deferred")
+    assert np.abs(ref.modes[:, 0, 0]).max() > 3 * sc.surface.span.initial_displacement
+    assert not ref.falls and not run.falls
+    assert np.array_equal(np.bincount(run.footsteps[:, 1].astype(int)),
+                          np.bincount(ref.footsteps[:, 1].astype(int)))
+    t = ref.footsteps[:, 0]
+    for i in np.flatnonzero(run.footsteps[:, 1] != ref.footsteps[:, 1]):
+        assert np.min(np.abs(np.delete(t, i) - t[i])) < sc.run.timestep
+    assert np.all(np.abs(run.modes[:, :, 0] - ref.modes[:, :, 0]).max(axis=0)
+                  <= _modal_bound(run, sc))
