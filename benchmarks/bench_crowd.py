@@ -36,7 +36,7 @@ import tracemalloc
 import numpy as np
 
 from mjbridge import Scenario
-from mjbridge.analytic.engine import simulate_fast
+from mjbridge.analytic.engine import FastEngine, simulate_fast
 from mjbridge.analytic.individual import simulate_individual
 from mjbridge.crowd import draw_walkers, initial_state
 from mjbridge.engines import simulate
@@ -206,7 +206,8 @@ def table_span(ns, duration, exact_duration, exact_max_n) -> None:
     print("|---:|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
     simulate_fast(north(40, 2.0))
     simulate_fast(north(8, 2.0))
-    simulate(crossers(40, 2.0))
+    simulate(crossers(8, 20.0))  # (exact)
+    FastEngine("deferred").simulate_individual(crossers(8, 20.0))
     g_costs, c_costs = [], []
     for n in ns:
         grun, _, gcpu = timed(simulate_fast, north(n, duration))

@@ -144,7 +144,8 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
         engine, mode = accurate.name, "exact"
 
         def advance(model, state, t_stop, h, log):
-            return accurate.advance_to(model, state, t_stop, log)
+            status, fall = accurate.advance_to(model, state, t_stop, log)
+            return status, [] if fall is None else [fall]
     else:
         engine = "analytic"
         mode = coupling(scenario, model.groups, True, choice)

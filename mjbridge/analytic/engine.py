@@ -117,8 +117,9 @@ class FastRun(StateRun):
 
 class DeferredRun(StateRun):
     """A P-group run with the deferred coupling (module docstring): the groups as walkers of
-    :func:`mjbridge.analytic.individual.advance`, all on the deck; the first fall ends the run
-    (at the end of the grid step in which it happened) as on the exact path."""
+    :func:`mjbridge.analytic.individual.advance`, all on the deck (the bridge or a span); the
+    first fall ends the run (at the end of the grid step in which it happened) as on the exact
+    path."""
 
     def __init__(self, scenario: Scenario, model: CrowdModel, state: CrowdState):
         super().__init__(scenario, model, state, True)
