@@ -25,9 +25,20 @@ guards and controller), but a heel strike costs O(1) instead of O(P):
   velocity directly, so a walker planning at ``te`` sees the bridge (and its own body) with the
   jumps of the heel strikes earlier in the same step applied.
 
+On a span of K modes (:mod:`mjbridge.surfaces.span`) the modes play the bridge's part through
+the modal mass matrix: the deck under walker i is ``X_i = phi_i . q`` (``phi_i`` the shapes at
+its stance foot, kept per walker and changed at its heel strikes), the added inertia is the
+K x K matrix ``A = sum_i m_i u_ix^2 phi_i phi_i^T``, the push-off's reaction enters mode k as
+``-m_j I u_jx phi_k(u_old) / M_k`` at the old foot, the projection solves
+``(diag(M) + A' + m_j u_jx^2 phi_new phi_new^T) dq = m_j u_jx c_j phi_new - A' dq_push`` (the
+exact :func:`hybrid.span_jump` to first order in the constraint drift), and the step's
+corrections ``S_x, S_v`` are K-vectors that walker i takes as ``phi_i . S``. The bridge is
+K = 1 with phi = 1, operation for operation.
+
 The errors this makes against the exact event handling are of order ``(m/M)`` times an event's
 velocity jump times ``h`` per event (the drift of the aggregates and the legs' directions over
-one step); ``tests/test_individual.py`` measures them against :func:`fast.advance`.
+one step); ``tests/test_individual.py`` measures them against :func:`fast.advance` (on a span:
+``tests/test_span_biped.py``).
 
 A walker who falls steps off the deck at the end of the grid step in which it fell (it is
 recorded with its fall time and reason; the run goes on). Arrivals and departures happen on the
