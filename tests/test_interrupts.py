@@ -215,6 +215,8 @@ def _kind(args: list[str]) -> str:
         return "analytic-deck"
     if "accurate" in args:
         return "accurate-crowd"
+    if "--span" in args and "--ramp" in args:
+        return "analytic-crossing"
     return "analytic-individual" if "--individual" in args or "--ramp" in args \
         else "analytic-crowd"
 
@@ -255,6 +257,21 @@ def test_stopped_accurate_run_resumes_bit_for_bit(tmp_path):
     args = [*HEAVY, "--engine", "accurate", "--pedestrians", "40", "--groups", "4",
             "--duration", "150"]
     stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
+
+
+@pytest.mark.parametrize("sig,args", [
+    (signal.SIGINT, ["--ramp", "4,2,40", "--duration", "240"]),
+    (signal.SIGTERM, ["--ramp", "32,4,40", "--duration", "60"]),
+], ids=["exact coupling", "deferred coupling"])
+def test_stopped_crossing_run_resumes_bit_for_bit(tmp_path, sig, args):
+    """Walkers crossing the north span (mjbridge.analytic.crossing), arriving on a ramp, on the
+    exact coupling (4 to 14 walkers) and on the deferred one (32 and more,
+    mjbridge.analytic.couplings.DEFERRED_FROM): stopped, then resumed. The schedule, the
+    walkers who crossed and the modes carry over the pause."""
+    args = ["--span", "millennium-north", *args]
+    sc = heavy_scenario(args)
+    stop_and_resume(tmp_path, args, sig, sc)
+    assert simulate(sc).stats["coupling"] == ("exact" if sig == signal.SIGINT else "deferred")
 
 
 def heavy_scenario(args: list[str]) -> Scenario:
@@ -320,10 +337,11 @@ def test_damaged_or_foreign_checkpoints_are_refused(tmp_path, capsys):
 
 def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
     """No silent run without checkpoints: the MuJoCo engine (bipeds and a lateral walker model)
-    and walkers crossing a span refuse --checkpoint before anything runs."""
+    and walkers crossing a span on the accurate engine refuse --checkpoint before anything
+    runs."""
     ck = str(tmp_path / "c.npz")
     for extra in (["--engine", "mujoco"], ["--walker", "hof", "--engine", "mujoco"],
-                  ["--span", "millennium-north", "--ramp", "2,2,10"]):
+                  ["--span", "millennium-north", "--ramp", "2,2,10", "--engine", "accurate"]):
         assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
         err = capsys.readouterr().err
         assert "not available" in err and err.count("\n") == 1

@@ -21,18 +21,25 @@ couplings of :mod:`mjbridge.analytic.engine`, by the rule of
   individual engine's core (:func:`mjbridge.analytic.individual.advance`), a heel strike
   applied to its own walker, the modes and the other legs corrected once per grid step, O(1)
   per event; a walker who falls steps off at the end of that grid step.
+
+The loop's pause points (:mod:`mjbridge.runcontrol`, :mod:`mjbridge.checkpoint`) are the ends
+of these stretches: each stretch starts afresh from the walkers, the modes and the schedule, so
+a run saved there and resumed goes on bit for bit (the fast path only; the accurate path's
+``solve_ivp`` stretches run to their end, so it does not checkpoint).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
 from tqdm import tqdm
 
-from mjbridge import core, runcontrol
+from mjbridge import checkpoint, core, runcontrol
 from mjbridge.analytic import fast, individual
 from mjbridge.analytic.couplings import coupling
 from mjbridge.core import NB, NCTR, NFOOT, CrowdModel, CrowdState, Recorder
@@ -176,75 +183,91 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
     schedule = Schedule(arrivals, scenario.walkers.departures, h)
     falls: list[Fall] = []
     departed: list[list[float]] = []
+    samples = (log.t, body_s, foot_s, plan_s, armed_s, modes_s)
+    session = checkpoint.session_for(scenario) if accurate is None else None
+    t = 0.0
+    wall0 = 0.0
+    if session is not None and session.resume is not None:
+        t, wall0, q, walkers = _restore(session.loaded(CHECKPOINT_KIND), q, schedule, falls,
+                                        departed, samples, log)
+        ids, body, foot, plan, armed, t_hs = walkers
+    saving = session is not None and session.path is not None
     bar = None
     if progress:
         bar = tqdm(total=round(duration), unit="t", desc="simulate", leave=False, disable=None)
     start = time.perf_counter()
-    t = 0.0
 
     def keep(mask):
         nonlocal ids, body, foot, plan, armed, t_hs
         ids, body, foot, plan, armed, t_hs = (a[mask] for a in (ids, body, foot, plan, armed,
                                                                  t_hs))
 
-    while True:
-        came, gone = schedule.due(t)
-        for k in came:
-            y_now = np.concatenate([q[:2], np.zeros(NB * (ids.size + 1)), q[2:]])
-            x_deck, _ = span_surface.span_deck(surf, y_now, float(template.foot[k, 1]),
-                                               2 + NB * (ids.size + 1))
-            b, f, pl, a, th = arrival_state(model, template, k, t, float(x_deck))
-            ids = np.append(ids, k)
-            body = np.vstack([body, b])
-            foot = np.vstack([foot, f])
-            plan = np.vstack([plan, pl])
-            armed = np.append(armed, a)
-            t_hs = np.append(t_hs, th)
-        for k in gone:
-            keep(ids != k)
-        past = foot[:, 1] > length
-        for k in ids[past]:  # across: off the span at its far end
-            schedule.fell(int(k))
-            departed.append([int(k), t])
-        keep(~past)
-        if t >= duration - 1e-9 * h:
-            break
-        t_stop = min(schedule.next_stop(duration), grid_time(t + CHECK, h))
-        n = ids.size
-        end = 2 + NB * n
-        sub = CrowdModel(model.mass[ids], model.line_x[ids], model.gait[ids], surf, model.ctrl,
-                         [model.gaits[i] for i in ids])
-        state = CrowdState(t, np.concatenate([q[:2], body.ravel(), q[2:]]), foot, plan, armed,
-                           t_hs)
-        log.on_deck(n, state.y.size)
-        k0, r0 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
-        status, fell = advance(sub, state, t_stop, h, log)
-        t, y, foot, plan, armed, t_hs = (state.t, state.y, state.foot, state.plan, state.armed,
-                                         state.t_hs)
-        k1, r1 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
-        body_s[k0:k1, ids] = log.y[k0:k1, 2:end].reshape(k1 - k0, n, NB)
-        foot_s[k0:k1, ids] = log.foot[k0:k1]
-        plan_s[k0:k1, ids] = log.plan[k0:k1]
-        armed_s[k0:k1, ids] = log.armed[k0:k1]
-        modes_s[k0:k1] = span_surface.modes_of(log.y[k0:k1], surf, n)
-        steps = log.steps
-        steps[r0:r1, core.F_BIPED] = ids[steps[r0:r1, core.F_BIPED].astype(np.int64)]
-        body = y[2:end].reshape(n, NB).copy()
-        q = np.concatenate([y[:2], y[end:]])
-        if status == core.ST_FELL:
-            for fall in fell:
-                k = int(ids[fall.biped])
-                falls.append(Fall(k, fall.time, fall.reason))
-                schedule.fell(k)
-            # it steps off; the others go on from the fall's instant (exact) or the end of its
-            # grid step (deferred)
-            keep(~np.isin(np.arange(n), [f.biped for f in fell]))
+    try:
+        with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
+            while True:
+                came, gone = schedule.due(t)
+                for k in came:
+                    y_now = np.concatenate([q[:2], np.zeros(NB * (ids.size + 1)), q[2:]])
+                    x_deck, _ = span_surface.span_deck(surf, y_now, float(template.foot[k, 1]),
+                                                       2 + NB * (ids.size + 1))
+                    b, f, pl, a, th = arrival_state(model, template, k, t, float(x_deck))
+                    ids = np.append(ids, k)
+                    body = np.vstack([body, b])
+                    foot = np.vstack([foot, f])
+                    plan = np.vstack([plan, pl])
+                    armed = np.append(armed, a)
+                    t_hs = np.append(t_hs, th)
+                for k in gone:
+                    keep(ids != k)
+                past = foot[:, 1] > length
+                for k in ids[past]:  # across: off the span at its far end
+                    schedule.fell(int(k))
+                    departed.append([int(k), t])
+                keep(~past)
+                if t >= duration - 1e-9 * h:
+                    break
+                t_stop = min(schedule.next_stop(duration), grid_time(t + CHECK, h))
+                n = ids.size
+                end = 2 + NB * n
+                sub = CrowdModel(model.mass[ids], model.line_x[ids], model.gait[ids], surf,
+                                 model.ctrl, [model.gaits[i] for i in ids])
+                state = CrowdState(t, np.concatenate([q[:2], body.ravel(), q[2:]]), foot, plan,
+                                   armed, t_hs)
+                log.on_deck(n, state.y.size)
+                k0, r0 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
+                status, fell = advance(sub, state, t_stop, h, log)
+                t, y, foot, plan, armed, t_hs = (state.t, state.y, state.foot, state.plan,
+                                                 state.armed, state.t_hs)
+                k1, r1 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
+                body_s[k0:k1, ids] = log.y[k0:k1, 2:end].reshape(k1 - k0, n, NB)
+                foot_s[k0:k1, ids] = log.foot[k0:k1]
+                plan_s[k0:k1, ids] = log.plan[k0:k1]
+                armed_s[k0:k1, ids] = log.armed[k0:k1]
+                modes_s[k0:k1] = span_surface.modes_of(log.y[k0:k1], surf, n)
+                steps = log.steps
+                steps[r0:r1, core.F_BIPED] = ids[steps[r0:r1, core.F_BIPED].astype(np.int64)]
+                body = y[2:end].reshape(n, NB).copy()
+                q = np.concatenate([y[:2], y[end:]])
+                if status == core.ST_FELL:
+                    for fall in fell:
+                        k = int(ids[fall.biped])
+                        falls.append(Fall(k, fall.time, fall.reason))
+                        schedule.fell(k)
+                    # it steps off; the others go on from the fall's instant (exact) or the end
+                    # of its grid step (deferred)
+                    keep(~np.isin(np.arange(n), [f.biped for f in fell]))
+                if bar is not None:
+                    bar.n = round(t)
+                    bar.refresh()
+                if held is not None:
+                    session.pause_point(
+                        held, CHECKPOINT_KIND, t, wall0 + time.perf_counter() - start,
+                        partial(_checkpoint, t, q, (ids, body, foot, plan, armed, t_hs),
+                                schedule, falls, departed, samples, log))
+    finally:
         if bar is not None:
-            bar.n = round(t)
-            bar.refresh()
-    wall = time.perf_counter() - start
-    if bar is not None:
-        bar.close()
+            bar.close()
+    wall = wall0 + time.perf_counter() - start
     k = int(ctr[core.CT_SAMPLE])
     samp_t, steps = log.t, log.steps
     y_full = np.full(2 + NB * p + span_surface.span_extra(surf), np.nan)
@@ -283,3 +306,83 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
         masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=np.zeros((p, 2)),
         falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats,
         arrival_times=schedule.arrive_at.copy(), departure_times=gone_at, modes=modes)
+
+
+CHECKPOINT_KIND = "analytic-crossing"
+_WALKERS = (("ids", 0, np.int64), ("body", NB, np.float64), ("foot", 2, np.float64),
+            ("plan", 3, np.float64), ("armed", 0, np.int64), ("t_hs", 0, np.float64))
+_SAMPLES = ("t", "body", "foot", "plan", "armed", "modes")
+
+
+def _checkpoint(t, q, walkers, schedule, falls, departed, samples, log) -> dict[str, np.ndarray]:
+    """The arrays of a crossing run between two stretches: the modes (and dampers) ``q``, the
+    walkers on the deck, the schedule, the falls and crossings so far, the samples and the
+    footstep log."""
+    k, n = int(log.ctr[core.CT_SAMPLE]), int(log.ctr[core.CT_STEPS])
+    out = {f"deck_{name}": a for (name, _, _), a in zip(_WALKERS, walkers, strict=True)}
+    out.update({f"samp_{name}": a[:k] for name, a in zip(_SAMPLES, samples, strict=True)})
+    out.update(
+        t=np.array(t), q=q, steps=log.steps[:n], ctr=log.ctr,
+        schedule=np.array([schedule.next_arrival, schedule.next_departure]),
+        queue=np.array(schedule.queue, dtype=np.int64),
+        departed=np.array(schedule.departed, dtype=float).reshape(-1, 2),
+        crossed=np.array(departed, dtype=float).reshape(-1, 2),
+        fall_biped=np.array([f.biped for f in falls], dtype=np.int64),
+        fall_time=np.array([f.time for f in falls], dtype=float),
+        fall_reason=np.array([core.FALL_REASONS.index(f.reason) for f in falls],
+                             dtype=np.int64))
+    return out
+
+
+def _walker_list(loaded, name, p):
+    """A checkpoint's list of ``[walker, time]`` pairs, checked."""
+    pairs = loaded.array(name, (-1, 2))
+    w = pairs[:, 0]
+    if np.any((w < 0) | (w >= p) | (w != np.round(w))):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint ({name})")
+    return [[int(a), float(b)] for a, b in pairs]
+
+
+def _restore(loaded, q, schedule, falls, departed, samples, log):
+    """Put a checkpoint (:func:`_checkpoint`) back into the run's schedule, falls, crossings,
+    samples and log; returns the time, the wall time so far, the modes and the walkers on the
+    deck."""
+    p = schedule.arrive_at.size
+    c = loaded.array("ctr", log.ctr.shape, log.ctr.dtype)
+    k, n = int(c[core.CT_SAMPLE]), int(c[core.CT_STEPS])
+    if not (0 <= k <= log.t.shape[0] and n >= 0):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (counters)")
+    ids = loaded.array("deck_ids", (-1,), np.int64)
+    m = ids.size
+    if m > p or np.any((ids < 0) | (ids >= p)) or np.unique(ids).size != m:
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (walkers)")
+    walkers = [ids] + [loaded.array(f"deck_{name}", (m, size) if size else (m,), dtype,
+                                    infinite=name == "t_hs")
+                       for name, size, dtype in _WALKERS[1:]]
+    for name, cur in zip(_SAMPLES, samples, strict=True):
+        cur[:k] = loaded.array(f"samp_{name}", (k, *cur.shape[1:]), cur.dtype)
+    while log.steps.shape[0] < n:
+        log.grow_steps()
+    log.steps[:n] = loaded.array("steps", (n, NFOOT))
+    log.ctr[:] = c
+    q = loaded.array("q", q.shape).copy()
+    nxt = loaded.array("schedule", (2,), np.int64)
+    if not (0 <= nxt[0] <= p and 0 <= nxt[1] <= len(schedule.departures)):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (schedule)")
+    schedule.next_arrival, schedule.next_departure = int(nxt[0]), int(nxt[1])
+    schedule.queue = [int(w) for w in loaded.array("queue", (-1,), np.int64)]
+    if sorted(schedule.queue) != sorted(int(w) for w in ids):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (queue)")
+    schedule.departed = _walker_list(loaded, "departed", p)
+    departed.extend(_walker_list(loaded, "crossed", p))
+    fb = loaded.array("fall_biped", (-1,), np.int64)
+    ft = loaded.array("fall_time", fb.shape)
+    fr = loaded.array("fall_reason", fb.shape, np.int64)
+    if np.any((fr < 0) | (fr >= len(core.FALL_REASONS))) or np.any((fb < 0) | (fb >= p)):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (falls)")
+    falls.extend(Fall(int(b), float(tf), core.FALL_REASONS[int(r)])
+                 for b, tf, r in zip(fb, ft, fr, strict=True))
+    t = float(loaded.array("t", ()))
+    if t != loaded.t:
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (times disagree)")
+    return t, loaded.wall_seconds, q, [w.copy() for w in walkers]
