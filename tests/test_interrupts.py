@@ -260,18 +260,55 @@ def test_stopped_accurate_run_resumes_bit_for_bit(tmp_path):
 
 
 @pytest.mark.parametrize("sig,args", [
-    (signal.SIGINT, ["--ramp", "4,2,40", "--duration", "240"]),
-    (signal.SIGTERM, ["--ramp", "32,4,40", "--duration", "60"]),
+    (signal.SIGINT, ["--ramp", "10,1,40", "--duration", "800"]),
+    (signal.SIGTERM, ["--ramp", "32,4,40", "--duration", "500"]),
 ], ids=["exact coupling", "deferred coupling"])
 def test_stopped_crossing_run_resumes_bit_for_bit(tmp_path, sig, args):
     """Walkers crossing the north span (mjbridge.analytic.crossing), arriving on a ramp, on the
-    exact coupling (4 to 14 walkers) and on the deferred one (32 and more,
+    exact coupling (29 walkers) and on the deferred one (80 walkers, 32 and more:
     mjbridge.analytic.couplings.DEFERRED_FROM): stopped, then resumed. The schedule, the
     walkers who crossed and the modes carry over the pause."""
     args = ["--span", "millennium-north", *args]
     sc = heavy_scenario(args)
     stop_and_resume(tmp_path, args, sig, sc)
     assert simulate(sc).stats["coupling"] == ("exact" if sig == signal.SIGINT else "deferred")
+
+
+@pytest.mark.parametrize("args", [["--ramp", "10,1,40", "--duration", "800"],
+                                  ["--ramp", "32,4,40", "--duration", "500"]],
+                         ids=["exact coupling", "deferred coupling"])
+def test_a_crossing_stopped_after_crossings_and_a_fall_resumes_bit_for_bit(
+        tmp_path, monkeypatch, args):
+    """The crossing stopped later than the runs above are (at t = 400: after the first walkers
+    crossed at t = 270 and walker 12 fell, at t = 364.4 on the exact coupling and 178.9 on the
+    deferred one): the checkpoint holds them, and the resumed run equals the uninterrupted
+    one."""
+    from mjbridge import checkpoint
+
+    sc = heavy_scenario(["--span", "millennium-north", *args])
+    ck = tmp_path / "c.npz"
+
+    def stop_at_400(self, held, kind, t, wall, arrays):
+        if t >= 400.0:
+            self.save(kind, t, wall, arrays())
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(checkpoint.Session, "pause_point", stop_at_400)
+    with checkpoint.session(sc, ck, math.inf, None), pytest.raises(KeyboardInterrupt):
+        simulate(sc)
+    monkeypatch.undo()
+    saved = load(ck, "analytic-crossing", sc)
+    assert 400.0 <= saved.t < 410.0
+    with checkpoint.session(sc, None, math.inf, ck):
+        resumed = simulate(sc)
+    whole = simulate(sc)
+    assert_same(resumed, whole)
+    for key in ("crossed", "departed", "coupling"):
+        assert resumed.stats[key] == whole.stats[key]
+    crossed = [w for w, t in whole.stats["crossed"] if t <= saved.t]
+    assert crossed and saved.arrays["crossed"][:, 0].tolist() == crossed
+    fell = [f.biped for f in whole.falls if f.time < saved.t]
+    assert fell == [12] and saved.arrays["fall_biped"].tolist() == fell
 
 
 def heavy_scenario(args: list[str]) -> Scenario:
