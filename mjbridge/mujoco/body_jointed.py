@@ -34,7 +34,11 @@ Mechanism and joint-level layer, per biped (legs ``r``, ``l``; one in stance, on
   and the pin fight with forces of several body weights (the leg force turned negative at heel
   strike). T's part along the leg (about vertical) cannot be delivered by the leg: it is the
   stance foot's friction moment, applied to the stance shank and, opposite, to the surface
-  (``xfrc_applied``).
+  (``xfrc_applied``); the stance hip and knee motors carry it across their hinges to the
+  pelvis by the rotational Jacobian transpose, ``tau_i -= e_i . m`` (a hinge passes no moment
+  about its own axis, so otherwise the pin's force would balance it, a ground force the
+  template lacks: with the legs nearly massless the body then walks as the ``pelvis`` model
+  within O(leg mass), ``tests/test_mujoco_jointed.py``).
 * **swing leg**: joint-space PD servo (``SWING_OMEGA``, critically damped, gains from the leg's
   inertia about the hip and the shank's about the knee) on the inverse kinematics of a
   prescribed point-foot path: the direction from the hip to a point moving from the foot it
@@ -72,6 +76,8 @@ follows from the centre of mass, the pin and the leg length.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 
 import mujoco
@@ -90,6 +96,7 @@ from mjbridge.mujoco.bodies import (
     register,
     site_jacobian,
 )
+from mjbridge.mujoco.body_pelvis import PELVIS_MODEL
 from mjbridge.mujoco.body_pelvis import (
     _servo_active,
     quat_rotation_vector,
@@ -296,7 +303,10 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
         # stance leg: the ground force f = (r x T) / |r|^2 at the toe (r: toe -> hip), normal
         # to the virtual leg, by the joint torques tau_i = -(e_i x (toe - p_i)) . f
         # (Jacobian transpose; the toe is pinned); the pelvis then gets -r x f = T's part
-        # normal to the leg
+        # normal to the leg. T's part along the leg, m = (T . n) n, is the stance foot's
+        # friction moment on the shank; the joints carry it to the pelvis, tau_i -= e_i . m
+        # (the rotational Jacobian transpose: the hinges cannot pass a moment about their own
+        # axes, so without it the pin's force, a ground force the template lacks, would)
         toe = site_xpos[toe_site[j, st]]
         hs = xpos[thigh[j, st]]
         r0, r1, r2 = hs[0] - toe[0], hs[1] - toe[1], hs[2] - toe[2]
@@ -304,6 +314,9 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
         f0 = (r1 * tq[2] - r2 * tq[1]) / rr
         f1 = (r2 * tq[0] - r0 * tq[2]) / rr
         f2 = (r0 * tq[1] - r1 * tq[0]) / rr
+        rn = math.sqrt(rr)
+        n0, n1, n2 = r0 / rn, r1 / rn, r2 / rn
+        tn = tq[0] * n0 + tq[1] * n1 + tq[2] * n2
         for i in range(3):
             ji = jid[j, st, i]
             ax = xaxis[ji]
@@ -312,13 +325,12 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
             c0 = ax[1] * l2_ - ax[2] * l1_
             c1 = ax[2] * l0_ - ax[0] * l2_
             c2 = ax[0] * l1_ - ax[1] * l0_
-            ctrl[act[j, st, i]] = -(c0 * f0 + c1 * f1 + c2 * f2)
-        # the rest, about the leg axis: the stance foot's friction moment on the shank
-        rn = math.sqrt(rr)
-        n0, n1, n2 = r0 / rn, r1 / rn, r2 / rn
-        tn = tq[0] * n0 + tq[1] * n1 + tq[2] * n2
+            ctrl[act[j, st, i]] = (-(c0 * f0 + c1 * f1 + c2 * f2)
+                                   - tn * (ax[0] * n0 + ax[1] * n1 + ax[2] * n2))
         bs = shank[j, st]
         xfrc[bs, 3], xfrc[bs, 4], xfrc[bs, 5] = tn * n0, tn * n1, tn * n2
+        bw = shank[j, w]  # the swing foot is off the ground: no friction moment
+        xfrc[bw, 3], xfrc[bw, 4], xfrc[bw, 5] = 0.0, 0.0, 0.0
         xfrc[surface, 3] -= tn * n0
         xfrc[surface, 4] -= tn * n1
         xfrc[surface, 5] -= tn * n2
@@ -670,3 +682,58 @@ JOINTED_MODEL = register(BodyModel(
          "bodies.GAIN_RULE"),
     ),
 ))
+
+
+SEGMENTS = ("thigh", "shank")
+
+
+def _light_legs_edit(fraction: float, pelvis_body: bool):
+    """A spec edit: every thigh and shank at ``fraction`` of its mass and inertia, the mass
+    removed lumped at its hip joint in the root body (mass, centre of mass and inertia combined
+    exactly, parallel axes); with ``pelvis_body`` the root body then takes the ``pelvis``
+    model's inertial instead (its mass, centre of mass and principal inertia), so that the
+    body is that model's rigid body on nearly massless jointed legs."""
+    pelvis = load_spec(PELVIS_MODEL.mjcf).body("body")
+
+    def edit(spec: mujoco.MjSpec) -> None:
+        root = spec.body("body")
+        points = [(float(root.mass), np.array(root.ipos, dtype=float))]
+        inertia = np.diag(np.array(root.inertia, dtype=float))
+        for leg in LEGS:
+            hip = np.array(spec.body(f"thigh_{leg}").pos, dtype=float)
+            for seg in SEGMENTS:
+                b = spec.body(f"{seg}_{leg}")
+                points.append(((1.0 - fraction) * float(b.mass), hip))
+                b.mass = fraction * float(b.mass)
+                b.inertia = fraction * np.array(b.inertia, dtype=float)
+        mass = sum(mp for mp, _ in points)
+        com = sum(mp * r for mp, r in points) / mass
+        for mp, r in points:
+            d = r - com
+            inertia = inertia + mp * (d @ d * np.eye(3) - np.outer(d, d))
+        if pelvis_body:
+            mass, com = float(pelvis.mass), np.array(pelvis.ipos, dtype=float)
+            inertia = np.diag(np.array(pelvis.inertia, dtype=float))
+        if np.abs(inertia - np.diag(np.diag(inertia))).max() > 1e-15:
+            raise MjbridgeError("light legs: the lumped root inertia is not diagonal")
+        root.mass, root.ipos, root.inertia = mass, com, np.diag(inertia)
+
+    return edit
+
+
+@functools.lru_cache(maxsize=None)
+def light_legs(fraction: float, pelvis_body: bool = False) -> BodyModel:
+    """The ``jointed`` model with its legs at ``fraction`` of their mass (the rest lumped at
+    the hips; :func:`_light_legs_edit`), registered as ``jointed/legs-{fraction}`` (or, on the
+    ``pelvis`` model's rigid body, ``jointed/pelvis-{fraction}``, walking with the pelvis's
+    k2): the leg-mass cross-checks of ``scripts/jointed_unstable_mode.py`` and
+    ``tests/test_mujoco_jointed.py``."""
+    if not 0.0 < fraction <= 1.0:
+        raise MjbridgeError(f"light legs: fraction must be in (0, 1]; got {fraction}")
+    kind = "pelvis" if pelvis_body else "legs"
+    return register(dataclasses.replace(
+        JOINTED_MODEL, name=f"jointed/{kind}-{fraction:g}",
+        description=f"jointed, legs at {fraction:g} of their mass"
+                    + (" on the pelvis model's rigid body" if pelvis_body else ""),
+        spec_edit=_light_legs_edit(fraction, pelvis_body),
+        k2_factor=PELVIS_MODEL.k2_factor if pelvis_body else JOINTED_MODEL.k2_factor))
