@@ -172,15 +172,17 @@ class Recorder:
         f_max = scenario.biped.step_frequency + 6.0 * scenario.crowd.frequency_sd
         self.steps = np.zeros((int(p * (scenario.run.duration * f_max * 1.5 + 8)), NFOOT))
         self.ctr = np.zeros(NCTR, dtype=np.int64)
-        self.joint_pos = self.joint_vel = self.joint_names = None
+        self.joint_pos = self.joint_vel = self.joint_force = self.joint_names = None
 
     def add_joints(self, p: int, names: tuple[tuple[str, ...], tuple[str, ...]]) -> None:
-        """Keep a body model's joint states too: (samples, P, Q) positions and (samples, P, V)
-        rates, columns ``names`` (:class:`mjbridge.result.Result`'s ``joint_*``)."""
+        """Keep a body model's joint states too: (samples, P, Q) positions, (samples, P, V)
+        rates and actuator forces, columns ``names`` (:class:`mjbridge.result.Result`'s
+        ``joint_*``)."""
         n = self.t.shape[0]
         self.joint_names = names
         self.joint_pos = np.zeros((n, p, len(names[0])))
         self.joint_vel = np.zeros((n, p, len(names[1])))
+        self.joint_force = np.zeros((n, p, len(names[1])))
 
     @classmethod
     def minimal(cls, p: int, steps: int = 64) -> Recorder:
@@ -196,7 +198,7 @@ class Recorder:
         rec.steps = np.zeros((steps, NFOOT))
         rec.ctr = np.zeros(NCTR, dtype=np.int64)
         rec.ctr[CT_SAMPLE] = 1
-        rec.joint_pos = rec.joint_vel = rec.joint_names = None
+        rec.joint_pos = rec.joint_vel = rec.joint_force = rec.joint_names = None
         return rec
 
     def grow_steps(self) -> None:
@@ -251,6 +253,7 @@ def build_result(scenario: Scenario, model: CrowdModel, state: CrowdState, rec: 
         modes=modes,
         joint_pos=None if rec.joint_pos is None else rec.joint_pos[:k].copy(),
         joint_vel=None if rec.joint_vel is None else rec.joint_vel[:k].copy(),
+        joint_force=None if rec.joint_force is None else rec.joint_force[:k].copy(),
         joint_names=rec.joint_names,
     )
 

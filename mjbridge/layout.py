@@ -24,9 +24,14 @@ and ``qvel`` widths; 0 for the point mass). NaN rules:
 
 Joint states: a result of a body model other than the point mass (``run.body``) carries
 ``joint_pos`` and ``joint_vel``, whose columns the metadata names (``joints``: ``{"positions":
-[...], "velocities": [...]}``, :func:`check_joint_names`); no other result may.
+[...], "velocities": [...]}``, :func:`check_joint_names`), and from version 4 on
+``joint_force``, the body's actuators' generalized forces on the same coordinates as
+``joint_vel`` (so that ``joint_force * joint_vel`` is each joint's mechanical power); no other
+result may.
 
-Format versions: version 3 added the joint states (required of a body model's result from
+Format versions: version 4 added ``joint_force`` (required of a body model's result from
+version 4 on, absent before: a member carries the first version that holds it,
+:attr:`Member.since`). Version 3 added the joint states (required of a body model's result from
 version 3 on; a version 1 or 2 file of a body model, which has none, is refused by name).
 Version 1 had the same members and rules as version 2 but for one: a P group's
 ``final_state`` rows were all numbers. Version 2 lets the row of a P group that fell be NaN (a
@@ -46,9 +51,10 @@ import numpy as np
 
 from mjbridge.errors import ResultError
 
-FORMAT_VERSION = 3
-READABLE_VERSIONS = (1, 2, 3)
+FORMAT_VERSION = 4
+READABLE_VERSIONS = (1, 2, 3, 4)
 JOINTS_SINCE = 3  # the first version that saves a body model's joint states
+JOINT_FORCES_SINCE = 4  # the first version that saves its actuators' joint forces
 
 FOOTSTEP_COLUMNS = ("time", "biped", "foot_x", "foot_y", "push_off", "heel_strike",
                     "push_work", "heel_work", "push_lateral", "heel_lateral", "extra_pos_work",
@@ -100,6 +106,7 @@ class Member:
             ``a body model with joints``); no other crowd's file may.
         need: ``required`` of the crowds that carry it, or ``optional``.
         doc: what it holds, with units.
+        since: the first format version that holds it (a file of an older version may not).
     """
 
     name: str
@@ -109,6 +116,7 @@ class Member:
     carried: str = ALWAYS
     need: str = REQUIRED
     doc: str = ""
+    since: int = 1
 
     def shape_for(self, sizes: Sizes) -> tuple[int, ...]:
         return tuple(sizes.dim(d) for d in self.shape)
@@ -141,6 +149,11 @@ MEMBERS: tuple[Member, ...] = (
     Member("joint_vel", "<f8", ("S", "P", "V"), ROWS, BODY,
            doc="its joint rates (MuJoCo qvel: [rad / time unit], [sqrt(g l0)], a ball joint's "
                "angular velocity in its body frame), columns meta joints.velocities"),
+    Member("joint_force", "<f8", ("S", "P", "V"), ROWS, BODY, since=JOINT_FORCES_SINCE,
+           doc="its actuators' generalized forces on those coordinates per pedestrian (MuJoCo "
+               "qfrc_actuator / the walker's mass: hinge torques [m_h g l0 / m_h], slide "
+               "forces [g]; 0 on a coordinate no actuator drives), columns meta "
+               "joints.velocities"),
 )
 BY_NAME = {m.name: m for m in MEMBERS}
 
@@ -151,9 +164,11 @@ def carried(member: Member, individual: bool, span: bool, jointed: bool = False)
     return {ALWAYS: True, INDIVIDUAL: individual, SPAN: span, BODY: jointed}[member.carried]
 
 
-def members_for(individual: bool, span: bool, jointed: bool = False) -> tuple[Member, ...]:
-    """The members such a crowd's file may hold."""
-    return tuple(m for m in MEMBERS if carried(m, individual, span, jointed))
+def members_for(individual: bool, span: bool, jointed: bool = False,
+                version: int = FORMAT_VERSION) -> tuple[Member, ...]:
+    """The members such a crowd's file of format ``version`` may hold."""
+    return tuple(m for m in MEMBERS
+                 if carried(m, individual, span, jointed) and m.since <= version)
 
 
 def check_joint_names(names) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -198,19 +213,24 @@ def walker_rows(name: str, a: np.ndarray, p: int) -> np.ndarray:
 
 
 def check(arrays: dict[str, np.ndarray], sizes: Sizes, individual: bool, span: bool,
-          jointed: bool = False) -> None:
+          jointed: bool = False, version: int = FORMAT_VERSION) -> None:
     """Check ``arrays`` against :data:`MEMBERS`: which are there, dtypes, shapes, NaN rules
-    (``jointed``: a body model's result, which carries its joint states).
+    (``jointed``: a body model's result, which carries its joint states; ``version``: the
+    file's format version, which says which members it holds).
 
     Raises:
         ResultError: the first difference, in one line naming the member.
     """
-    allowed = members_for(individual, span, jointed)
+    allowed = members_for(individual, span, jointed, version)
     names = {m.name for m in allowed}
     crowd = "individual walkers" if individual else "P groups"
     for key in arrays:
         if key not in names:
-            where = BY_NAME[key].carried if key in BY_NAME else None
+            member = BY_NAME.get(key)
+            if member is not None and member.since > version:
+                raise ResultError(f"{key} in a format version {version} file (it is saved "
+                                  f"from version {member.since} on)")
+            where = member.carried if member is not None else None
             raise ResultError(f"{key} saved for {crowd}{' off a span' if not span else ''}"
                               f"{' of the point mass' if not jointed else ''}"
                               + (f" (only {where} carry it)" if where else

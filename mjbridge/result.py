@@ -92,6 +92,11 @@ class Result:
             slides: hinges [rad], slides [l0], a ball joint's quaternion); NaN rows as ``body``.
             None for the point mass.
         joint_vel: (S, P, V) their rates (MuJoCo ``qvel``); None for the point mass.
+        joint_force: (S, P, V) the body's actuators' generalized forces on those coordinates,
+            per pedestrian (MuJoCo ``qfrc_actuator`` / the walker's mass: hinge torques
+            [m_h g l0 / m_h]; 0 where no actuator drives; ``joint_force * joint_vel`` is each
+            joint's mechanical power per unit mass); None for the point mass and for a file
+            of format version 3, which did not save it.
         joint_names: ``(positions, velocities)``: the names of ``joint_pos``' and
             ``joint_vel``'s columns (``joint`` for a one-coordinate joint, ``joint:k`` for
             coordinate k of a ball joint); None for the point mass. Metadata ``joints``.
@@ -122,6 +127,7 @@ class Result:
     modes: np.ndarray | None = None
     joint_pos: np.ndarray | None = None
     joint_vel: np.ndarray | None = None
+    joint_force: np.ndarray | None = None
     joint_names: tuple[tuple[str, ...], tuple[str, ...]] | None = None
 
     # ------------------------------------------------------------------ views
@@ -402,7 +408,7 @@ def _validate(path: Path, a: dict[str, np.ndarray], scenario: Scenario, meta) ->
         raise _bad(path, "metadata joints in a result of the point mass (it has no joints)")
     try:
         layout.check(a, layout.Sizes(S=s, F=f, P=p, K=k, J=j, Q=q, V=v), individual, span,
-                     jointed)
+                     jointed, meta["format_version"])
     except ResultError as exc:
         raise _bad(path, str(exc)) from None
     _check_arrays(path, a, scenario, fields, p)
@@ -498,7 +504,7 @@ def _check_arrays(path: Path, a: dict[str, np.ndarray], scenario: Scenario, meta
     if scenario.walkers.enabled:
         _check_deck(path, a, scenario, meta, p, final_nan)
         return
-    for key in ("body", "foot", "next_foot", "joint_pos", "joint_vel"):
+    for key in ("body", "foot", "next_foot", "joint_pos", "joint_vel", "joint_force"):
         if key in a and np.isnan(a[key]).any():
             raise _bad(path, f"{key} holds NaN (a P group is on the deck throughout its run)")
     fallen = np.zeros(p, dtype=bool)
@@ -541,7 +547,7 @@ def _check_deck(path: Path, a: dict[str, np.ndarray], scenario: Scenario, meta: 
     if np.any(nan & on) or np.any(~nan & off):
         raise _bad(path, "body: a walker's samples must be NaN exactly while it is off the deck "
                          "(before arrival_times, after departure_times or its fall)")
-    for key in ("foot", "next_foot", "joint_pos", "joint_vel"):
+    for key in ("foot", "next_foot", "joint_pos", "joint_vel", "joint_force"):
         if key in a and a[key].shape[-1] and not np.array_equal(np.isnan(a[key]).all(axis=-1),
                                                                 nan):
             raise _bad(path, f"{key}: NaN exactly where body is (a walker off the deck)")

@@ -72,7 +72,8 @@ def test_joint_states_are_mujocos_and_round_trip(saved):
     assert result.joint_vel.shape == (result.t.size, result.groups, v)
     back = load_result(path)
     assert back.joint_names == result.joint_names
-    for name in ("joint_pos", "joint_vel", "body", "t"):
+    assert result.joint_force.shape == (result.t.size, result.groups, v)
+    for name in ("joint_pos", "joint_vel", "joint_force", "body", "t"):
         a, b = getattr(result, name), getattr(back, name)
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), name
     # the joints move: they are the walking body's, not a constant
@@ -126,12 +127,36 @@ def test_joint_states_are_validated_on_load(saved, tmp_path):
         r.save(tmp_path / "pm.npz")
 
 
+def test_joint_forces_are_versioned_and_validated(saved, tmp_path):
+    """Format 4 saves the actuators' joint forces; a format 3 file (joint states, no forces)
+    still reads, without them; a format 3 file that holds them, or a format 4 file without
+    them, is refused by name."""
+    result, path = saved
+    v3 = load_result(_rewrite(path, tmp_path / "v3.npz", drop=("joint_force",),
+                              meta={"format_version": 3}))
+    assert v3.joint_force is None
+    np.testing.assert_array_equal(v3.joint_pos, result.joint_pos)
+    cases = {
+        "v3force.npz": (dict(meta={"format_version": 3}), "from version 4 on"),
+        "noforce.npz": (dict(drop=("joint_force",)), "without joint_force"),
+        "shortforce.npz": (dict(arrays={"joint_force": result.joint_force[:, :, 1:]}),
+                           "joint_force has shape"),
+    }
+    for name, (change, words) in cases.items():
+        with pytest.raises(MjbridgeError) as exc:
+            load_result(_rewrite(path, tmp_path / name, **change))
+        assert words in str(exc.value), (name, str(exc.value))
+
+
 def test_layout_describes_the_joint_members():
-    for name in ("joint_pos", "joint_vel"):
+    assert layout.BY_NAME["joint_force"].since == layout.FORMAT_VERSION == 4
+    assert "joint_force" not in {m.name for m in layout.members_for(False, False, True, 3)}
+    for name in ("joint_pos", "joint_vel", "joint_force"):
         m = layout.BY_NAME[name]
         assert m.carried == layout.BODY and m.nan == layout.ROWS
     assert not any(m.carried == layout.BODY for m in layout.members_for(False, False))
-    assert {"joint_pos", "joint_vel"} <= {m.name for m in layout.members_for(False, False, True)}
+    assert ({"joint_pos", "joint_vel", "joint_force"}
+            <= {m.name for m in layout.members_for(False, False, True)})
 
 
 def test_the_drawn_body_is_the_saved_one(saved):

@@ -267,19 +267,19 @@ def saved_hof(tmp_path_factory):
     return simulate(scenario(cell)).save(tmp_path_factory.mktemp("v") / "hof.npz")
 
 
-@pytest.mark.parametrize("version", [1, 2])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_a_file_of_the_previous_format_version_is_read(saved_hof, tmp_path, version):
-    """Format versions 1 and 2 had version 3's members and rules for the point mass
-    (mjbridge.layout's docstring: version 3 added a body model's joint states): such a file
-    reads as the same result."""
+    """Format versions 1 to 3 had version 4's members and rules for the point mass
+    (mjbridge.layout's docstring: versions 3 and 4 added a body model's joint states and joint
+    forces): such a file reads as the same result."""
     old = _with_meta(saved_hof, tmp_path / f"v{version}.npz", format_version=version)
     a, b = load_result(saved_hof), load_result(old)
-    assert layout.FORMAT_VERSION == 3 and version in layout.READABLE_VERSIONS
+    assert layout.FORMAT_VERSION == 4 and version in layout.READABLE_VERSIONS
     for m in layout.MEMBERS:
         assert _same(getattr(a, m.name), getattr(b, m.name)), m.name
 
 
-@pytest.mark.parametrize("version, words", [(4, "format version 4 (written by a newer mjbridge)"),
+@pytest.mark.parametrize("version, words", [(5, "format version 5 (written by a newer mjbridge)"),
                                             (0, "format version 0;"),
                                             ("2", "format version '2' is not")])
 def test_other_format_versions_are_refused_by_name(saved_hof, tmp_path, capsys, version,

@@ -17,6 +17,17 @@ without shaking, with the part not explained by terms 1-2 split 2:1 between forc
 the paper; the change when the bridge shakes is this model's prediction.
 
 All costs are non-dimensional: energy per (m g l0) per unit distance, i.e. a cost of transport.
+
+Beside it, for a body model with actuated joints (a result with ``joint_force``),
+:func:`joint_work_cost` estimates the cost from the joints' own work instead of terms 3-4: each
+joint's positive and negative mechanical work (its power ``joint_force * joint_vel`` split by
+sign, per joint: no transfer between joints, no elastic storage), charged with Margaria's
+(1968) muscle efficiencies, the same as the paper's SI S8 (0.25 positive, -1.2 negative), plus
+the resting rate and the push-off and heel-strike impulses' work as term 2 (in the MuJoCo
+bodies these act along the virtual leg, not through the joints). It has no fitted
+coefficient: it is not calibrated to the paper's 0.365, it predicts a level; the stance foot's
+friction moment (a moment of the ground, not a joint's) and the soft constraints' work are not
+in it.
 """
 
 from __future__ import annotations
@@ -25,6 +36,7 @@ import numpy as np
 
 from mjbridge import units
 from mjbridge.analysis.forces import leg_force_rates
+from mjbridge.errors import MjbridgeError
 from mjbridge.result import Result
 
 RESTING_W_PER_KG = 1.4  # paper SI S8
@@ -108,3 +120,80 @@ def mean_cost(result: Result, window: float = 200.0) -> float:
     if not sel.any():
         return float("nan")
     return float(np.sum(c["total"][sel] * c["distance"][sel]) / np.sum(c["distance"][sel]))
+
+
+def joint_work(result: Result, t0: float | None = None, t1: float | None = None) -> dict:
+    """Each biped's joint work per unit mass over (t0, t1) (default the whole run).
+
+    The power of joint column i, ``p_i = joint_force_i * joint_vel_i`` [m_h g l0 per m_h per
+    time unit], is split into its positive and negative parts at the samples and each
+    integrated by the trapezoid rule (an error of O(sample interval) where p_i changes sign).
+
+    Returns:
+        ``names`` (the columns, ``result.joint_names[1]``), ``positive`` and ``negative``:
+        (P, V) work [g l0] (negative <= 0), ``power``: (S, P, V) [g l0 per time unit].
+
+    Raises:
+        MjbridgeError: a result without joint forces (the point mass, or a format 3 file).
+    """
+    if result.joint_force is None:
+        raise MjbridgeError("this result has no joint forces (the point mass, or a result saved "
+                         "before format version 4)")
+    t = result.t
+    lo = -np.inf if t0 is None else t0
+    hi = np.inf if t1 is None else t1
+    sel = (t >= lo) & (t <= hi)
+    power = result.joint_force * result.joint_vel
+    p, ts = power[sel], t[sel]
+    pos = np.trapezoid(np.where(p > 0.0, p, 0.0), ts, axis=0)
+    neg = np.trapezoid(np.where(p < 0.0, p, 0.0), ts, axis=0)
+    return {"names": result.joint_names[1], "positive": pos, "negative": neg,
+            "power": power}
+
+
+def joint_work_cost(result: Result, window: float = 200.0) -> dict:
+    """Cost per unit distance from joint work (module docstring) over the final ``window``
+    time units, averaged over the bipeds that walked it.
+
+    Returns:
+        ``total`` and its parts ``rest``, ``joints`` (the joints' work charged with the
+        efficiencies), ``impulses`` (push-off and heel strike, as term 2 of
+        :func:`step_costs`); ``positive``, ``negative``: (V,) each joint column's work per unit
+        distance, the bipeds' mean [per m_h g l0 per l0]; ``names``; ``distance`` [l0].
+    """
+    t_end = result.end_time
+    t0 = max(float(result.t[0]), t_end - window)
+    work = joint_work(result, t0, t_end)
+    cols = {name: i for i, name in enumerate(("time", "biped", "foot_x", "foot_y", "push_off",
+                                              "heel_strike", "push_work", "heel_work"))}
+    sel = (result.t >= t0) & (result.t <= t_end)
+    ts = result.t[sel]
+    y = result.body[sel, :, 1]
+    rows = []
+    for j in range(result.groups):
+        dist = float(y[-1, j] - y[0, j])
+        if not dist > 0.0:
+            continue
+        steps = result.steps_of(j)
+        steps = steps[(steps[:, 0] > t0) & (steps[:, 0] <= t_end)]
+        impulses = 0.0
+        for k in ("push_work", "heel_work"):
+            w = steps[:, cols[k]]
+            impulses += (np.sum(np.maximum(w, 0.0)) / ETA_POSITIVE
+                         - np.sum(np.minimum(w, 0.0)) / ETA_NEGATIVE)
+        joints = (work["positive"][j] / ETA_POSITIVE - work["negative"][j] / ETA_NEGATIVE)
+        rows.append((dist, RESTING_RATE * (ts[-1] - ts[0]), float(joints.sum()), impulses,
+                     work["positive"][j], work["negative"][j]))
+    if not rows:
+        nan = float("nan")
+        return {"total": nan, "rest": nan, "joints": nan, "impulses": nan,
+                "positive": None, "negative": None, "names": work["names"], "distance": 0.0}
+    dist = np.array([r[0] for r in rows])
+    out = {k: float(sum(r[i] for r in rows) / dist.sum())
+           for i, k in ((1, "rest"), (2, "joints"), (3, "impulses"))}
+    out["total"] = out["rest"] + out["joints"] + out["impulses"]
+    out["positive"] = sum(r[4] for r in rows) / dist.sum()
+    out["negative"] = sum(r[5] for r in rows) / dist.sum()
+    out["names"] = work["names"]
+    out["distance"] = float(dist.mean())
+    return out

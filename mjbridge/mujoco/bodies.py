@@ -132,6 +132,12 @@ class BodyRuntime:
         """Figures the model reports in the result's stats (e.g. its servo's errors)."""
         return {}
 
+    def set_controls(self) -> None:
+        """Set the actuators' controls (``d.ctrl``) the model's law gives at the current state,
+        MuJoCo's position and velocity stages computed (for :func:`joint_forces`, which may run
+        outside the engine's run loop, where a passive-force callback is not installed);
+        nothing for a model whose actuators take no controls set at run time."""
+
     def keep(self, j: int) -> dict:
         """What biped ``j``'s runtime holds besides MuJoCo's state (e.g. which leg or hip is
         in stance), for :meth:`resume` in a rebuilt crowd (individual walkers,
@@ -319,6 +325,26 @@ class JointLayout:
     def empty(self) -> bool:
         """True for a body without joints besides its root's slides (the point mass)."""
         return self.qpos.shape[1] == 0 and self.dof.shape[1] == 0
+
+
+def joint_forces(crowd) -> np.ndarray:
+    """(P, V) the actuators' generalized forces on each biped's saved joint rates
+    (:class:`JointLayout` ``dof``; MuJoCo ``qfrc_actuator``) at the current state, per
+    pedestrian (divided by each biped's mass): what a result saves as ``joint_force``.
+
+    Runs MuJoCo's position, velocity and actuation stages and the model's control law
+    (:meth:`BodyRuntime.set_controls`) on the current state; everything they write the next
+    ``mj_step`` or ``mj_forward`` computes again from the same state, so a run that records
+    them follows the trajectory it follows without. A model without actuators gives zeros.
+    """
+    m, d, dof = crowd.m, crowd.d, crowd.joints.dof
+    if m.nu == 0:
+        return np.zeros(dof.shape)
+    mujoco.mj_fwdPosition(m, d)
+    mujoco.mj_fwdVelocity(m, d)
+    crowd.body_runtime.set_controls()
+    mujoco.mj_fwdActuation(m, d)
+    return d.qfrc_actuator[dof] / np.asarray(crowd.cmj.mass, dtype=float)[:, None]
 
 
 ROOT_SLIDES = ("x", "y", "z")  # the root's joints (not saved as joint states)

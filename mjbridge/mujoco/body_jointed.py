@@ -96,8 +96,8 @@ from mjbridge.mujoco.bodies import (
     register,
     site_jacobian,
 )
-from mjbridge.mujoco.body_pelvis import PELVIS_MODEL
 from mjbridge.mujoco.body_pelvis import (
+    PELVIS_MODEL,
     _servo_active,
     quat_rotation_vector,
     quaternion,
@@ -590,6 +590,9 @@ class JointedRuntime(BodyRuntime):
                       self.width, self.consts, self.limit, self.surface, d.xfrc_applied,
                       d.ctrl)
 
+    def set_controls(self) -> None:
+        self.servo_forces()
+
     def heel_strike(self, group: list[int]) -> None:
         cr = self.crowd
         m, d = cr.m, cr.d
@@ -721,7 +724,7 @@ def _light_legs_edit(fraction: float, pelvis_body: bool):
     return edit
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def light_legs(fraction: float, pelvis_body: bool = False) -> BodyModel:
     """The ``jointed`` model with its legs at ``fraction`` of their mass (the rest lumped at
     the hips; :func:`_light_legs_edit`), registered as ``jointed/legs-{fraction}`` (or, on the

@@ -811,6 +811,7 @@ class Runner:
         if rec.joint_pos is not None:  # MuJoCo's joint state at the sample
             rec.joint_pos[k] = c.d.qpos[c.joints.qpos]
             rec.joint_vel[k] = c.d.qvel[c.joints.dof]
+            rec.joint_force[k] = _bodies.joint_forces(c)
         rec.foot[k] = c.foot
         rec.plan[k] = c.plan[:, :2]
         rec.armed[k] = c.armed

@@ -106,7 +106,7 @@ class _Samples:
         self.plan = np.full((n, p, 2), np.nan)
         self.armed = np.zeros((n, p), dtype=np.int64)
         self.steps: list[np.ndarray] = []
-        self.joint_pos = self.joint_vel = self.joint_names = None
+        self.joint_pos = self.joint_vel = self.joint_force = self.joint_names = None
 
     def add_joints(self, p: int, names) -> None:
         """A body model's joint states too (NaN off the deck)."""
@@ -114,6 +114,7 @@ class _Samples:
         self.joint_names = names
         self.joint_pos = np.full((n, p, len(names[0])), np.nan)
         self.joint_vel = np.full((n, p, len(names[1])), np.nan)
+        self.joint_force = np.full((n, p, len(names[1])), np.nan)
 
     def first_from(self, t: float) -> int:
         """Index of the first sample at or after ``t``."""
@@ -140,9 +141,11 @@ class _Samples:
         if self.joint_pos is not None:
             self.joint_pos[k0:k1] = np.nan
             self.joint_vel[k0:k1] = np.nan
+            self.joint_force[k0:k1] = np.nan
             if rec.joint_pos is not None:
                 self.joint_pos[k0:k1, ids] = rec.joint_pos[k0:k1]
                 self.joint_vel[k0:k1, ids] = rec.joint_vel[k0:k1]
+                self.joint_force[k0:k1, ids] = rec.joint_force[k0:k1]
         self.k = max(self.k, k1)
         steps = rec.steps[:int(rec.ctr[core.CT_STEPS])].copy()
         steps[:, core.F_BIPED] = ids[steps[:, core.F_BIPED].astype(np.int64)]
@@ -279,6 +282,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
             if out.joint_pos is not None:
                 out.joint_pos[k, ids_arr] = crowd.d.qpos[crowd.joints.qpos]
                 out.joint_vel[k, ids_arr] = crowd.d.qvel[crowd.joints.dof]
+                out.joint_force[k, ids_arr] = _bodies.joint_forces(crowd)
         k += 1
     falls.sort(key=lambda f: (f.time, f.biped))
     gone_at = np.full(p, np.nan)
@@ -305,6 +309,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         arrival_times=schedule.arrive_at.copy(), departure_times=gone_at, modes=modes,
         joint_pos=None if out.joint_pos is None else out.joint_pos[:k].copy(),
         joint_vel=None if out.joint_vel is None else out.joint_vel[:k].copy(),
+        joint_force=None if out.joint_force is None else out.joint_force[:k].copy(),
         joint_names=out.joint_names)
 
 
