@@ -149,3 +149,90 @@ def test_momentum_exchanged_with_the_deck_balances():
             f0 = f1
     assert torque > 0.01  # the joints are working
     assert p1 - p0 == pytest.approx(spring, abs=1e-6)
+
+
+def test_saved_joint_torques_are_per_pedestrian_and_within_the_motor_limits():
+    """On rigid ground a biped carrying N pedestrians is the same body scaled by N (masses,
+    inertias, the servo gains taken from them and the motors' limits all scale), so its saved
+    per-pedestrian joint torques must not depend on N: 1 and 3 pedestrians agree to round-off
+    (measured: states 2e-13 apart, torques 3e-11; 1e-9 leaves a factor 30, while a wrong
+    normalisation would be off by the torques' own size, ~0.3). Every motor stays within its
+    limit and the unactuated trunk joint carries none."""
+    from mjbridge.mujoco.body_jointed import TORQUE_LIMIT
+
+    one = simulate(_scenario(n=1.0, duration=4.0))
+    three = simulate(_scenario(n=3.0, duration=4.0))
+    np.testing.assert_allclose(three.joint_force, one.joint_force, rtol=0, atol=1e-9)
+    names = one.joint_names[1]
+    motors = [i for i, n in enumerate(names) if not n.startswith("trunk")]
+    assert len(motors) == 6
+    tau = one.joint_force[:, :, motors]
+    assert np.abs(tau).max() <= TORQUE_LIMIT * (1 + 1e-12)
+    assert np.abs(tau).max() > 0.1 * TORQUE_LIMIT  # they act
+    assert not one.joint_force[:, :, [i for i in range(len(names)) if i not in motors]].any()
+
+
+def test_with_nearly_massless_legs_on_the_pelvis_body_it_walks_as_the_pelvis():
+    """The reduction to a known body: every thigh and shank at a fraction eps of its mass (the
+    rest lumped at the hips) on the ``pelvis`` model's rigid body (its mass, centre of mass
+    and inertia). The joint-level layer then delivers exactly what the pelvis model applies
+    directly (the trunk torque's part normal to the leg as a ground force by the stance joints'
+    Jacobian transpose, its part along the leg as the foot's friction moment carried across
+    the hinges), and the legs' own inertia forces are linear in eps: the distance to the
+    pelvis's run (centre of mass, 6 time units) must fall as eps (ratio 10/3 for eps 1e-3 ->
+    3e-4; measured 3.33) and stay below S eps with S = 0.5 l0 per unit mass fraction (measured
+    0.20). Locking the knees is not needed: the stance knee follows from the pinned foot and
+    the held leg length, and the swing knee moves nearly no mass. A mismatch of the layer
+    (measured before the friction moment was carried across the hinges: 9.5e-4 at both eps)
+    would not fall with eps."""
+    from mjbridge.mujoco.body_jointed import light_legs
+
+    def run(body):
+        return simulate(Scenario(surface=SurfaceParams(kind="ground"),
+                                 crowd=CrowdParams(pedestrians=1.0, groups=1),
+                                 run=RunParams(duration=6.0, engine="mujoco", body=body)))
+
+    pelvis = run("pelvis")
+    off = []
+    for eps in (1e-3, 3e-4):
+        r = run(light_legs(eps, pelvis_body=True).name)
+        assert not r.falls and r.footsteps.shape == pelvis.footsteps.shape
+        off.append(max(float(np.abs(r.body - pelvis.body).max()),
+                       float(np.abs(r.footsteps[:, :4] - pelvis.footsteps[:, :4]).max())))
+    assert off[0] < 0.5 * 1e-3
+    assert 2.5 < off[0] / off[1] < 4.5
+
+
+def test_joint_work_cost_charges_each_joints_work_with_margarias_efficiencies():
+    """The joint-work metabolic estimate (analysis.metabolic.joint_work_cost): each joint's
+    positive and negative work is its power split by sign (a power sin(t) over whole periods
+    gives +2 and -2 per period, to the trapezoid's O(dt^2)), charged at 1/0.25 and 1/1.2
+    (Margaria 1968), plus the resting rate and the impulses; the pelvis model, whose trunk
+    torque is a body wrench and not a joint's, has no joint work at all."""
+    from mjbridge.analysis import metabolic
+
+    res = simulate(_scenario(duration=12.0))
+    cost = metabolic.joint_work_cost(res, window=8.0)
+    assert cost["distance"] > 2.0
+    w = metabolic.joint_work(res, res.end_time - 8.0, res.end_time)
+    assert (w["positive"] >= 0).all() and (w["negative"] <= 0).all()
+    charged = (w["positive"][0] / metabolic.ETA_POSITIVE
+               - w["negative"][0] / metabolic.ETA_NEGATIVE).sum() / cost["distance"]
+    np.testing.assert_allclose(cost["joints"], charged, rtol=1e-12)
+    np.testing.assert_allclose(cost["total"], cost["rest"] + cost["joints"] + cost["impulses"],
+                               rtol=1e-12)
+    assert cost["joints"] > 0.1 * cost["total"]
+
+    periods = 3
+    res.t = np.linspace(0.0, 2 * np.pi * periods, 3001)
+    res.joint_force = np.sin(res.t)[:, None, None] * np.ones((1, 1, 2))
+    res.joint_vel = np.ones_like(res.joint_force)
+    w = metabolic.joint_work(res)
+    np.testing.assert_allclose(w["positive"], 2.0 * periods, rtol=1e-5)
+    np.testing.assert_allclose(w["negative"], -2.0 * periods, rtol=1e-5)
+
+    pelvis = simulate(Scenario(surface=SurfaceParams(kind="ground"),
+                               crowd=CrowdParams(pedestrians=1.0, groups=1),
+                               run=RunParams(duration=6.0, engine="mujoco", body="pelvis")))
+    c = metabolic.joint_work_cost(pelvis, window=4.0)
+    assert c["joints"] == 0.0 and c["total"] == c["rest"] + c["impulses"]
