@@ -133,8 +133,10 @@ REPLAN_BLEND = 0.3  # time over which the swing target moves to a new plan [time
 RATE_DELTA = 1e-4  # central-difference step of the swing target's rates [time units]
 LOAD_ITERATIONS = 14  # loading: stance toe / leg sphere / centre of mass (error x ~0.15 each)
 # bodies.GAIN_RULE: the rigid-ground step map's largest multiplier (15 coordinates) against k2:
-# 1.141 (k2 = 1.0), 1.016 (1.2), 1.023 (1.4), 1.056 (1.6), 1.068 (1.8), 8.99 (2.0): smallest at
-# k2 = 1.2, and above 1 at every k2 measured (scripts/body_gains.py).
+# 1.0171 (k2 = 1.2), 1.0647 (1.7); before the friction moment was carried across the stance
+# hinges and taken off the swing shank, 1.141 (1.0), 1.016 (1.2), 1.023 (1.4), 1.056 (1.6),
+# 1.068 (1.8): above 1 at every k2 measured, smallest at 1.2 (scripts/body_gains.py; why:
+# scripts/jointed_unstable_mode.py, models/README.md).
 K2_FACTOR = 0.6  # k2 = 1.2 with the paper's gains
 
 
