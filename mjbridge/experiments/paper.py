@@ -16,10 +16,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from mjbridge import units, walkers
+from mjbridge import guidelines, units, walkers
 from mjbridge.analysis import critical as cr
 from mjbridge.analysis.critical import DAMPING_AMPLITUDE
 from mjbridge.analysis.floquet import floquet
+from mjbridge.errors import MjbridgeError
 from mjbridge.experiments import stander
 from mjbridge.experiments.sweep import run_sweep
 from mjbridge.experiments.workers import (
@@ -777,23 +778,31 @@ def engines(ctx: Context) -> dict:
 
 def bodies(ctx: Context) -> dict:
     """Body models of the MuJoCo engine against the point-mass biped: nominal gait, rigid-ground
-    multipliers, bridge onset and steady RMS against N (P = 4, paper gains).
+    multipliers, bridge onset and steady RMS against N (P = 4, paper gains), and the comparison
+    table on the Millennium deck (:func:`body_table`).
 
     MuJoCo runs cost ~50x the analytic engine's, so the bridge runs are shorter than fig2b's
-    (600 time units quick, 800 full) on a coarse grid: onsets are to the grid spacing. On rigid
+    (600 time units quick, 800 full) on a coarse grid (N = 50, 100, ..., 400): onsets are to the
+    grid spacing. On rigid
     ground (200 time units, one biped) each model's step width, lateral sway and, for the pelvis,
     trunk angles are measured; on the bridge also the mean order parameter and the dominant
     frequency of X(t) (a swaying body forces the bridge at its stride frequency at every N).
+    A biped that falls is an outcome of its run (``fallen``), never an error.
     """
-    from mjbridge.mujoco.shooting import body_gait  # on use: the MuJoCo engine, not at CLI start-up
+    from mjbridge.mujoco import bodies as body_models  # on use: the MuJoCo engine
+    from mjbridge.mujoco.shooting import body_gait
 
-    models = ("point-mass", "legs", "pelvis")
+    models = tuple(b for b in body_models.names() if "/" not in b)
     duration = 600.0 if ctx.quick else 800.0
-    ns = [50, *range(100, 401, 100)] if ctx.quick else [50, *range(100, 401, 50)]
+    ns = [50, *range(100, 401, 100)]
     base = _base(ctx, **{"run.engine": "mujoco"})
     h = base.run.timestep
-    gaits = {b: body_gait(b, base.biped.step_frequency, base.biped.speed, h).to_dict()
-             for b in models}
+    gaits = {}
+    for b in models:
+        try:
+            gaits[b] = body_gait(b, base.biped.step_frequency, base.biped.speed, h).to_dict()
+        except MjbridgeError as exc:  # no periodic gait is an outcome of that body
+            gaits[b] = {"error": str(exc)}
     fl = _sweep(ctx, "bodies-floquet", floquet_point,
                 [_pt(base.with_updates({"surface.kind": "ground", "run.body": b}))
                  for b in models])
@@ -811,8 +820,8 @@ def bodies(ctx: Context) -> dict:
         rows = res[k * len(ns):(k + 1) * len(ns)]
         regimes = [r["regime"] for r in rows]
         onset, periodic_from = _onset(ns, regimes)
-        table[b] = {"midstance_speed": gaits[b]["midstance_speed"],
-                    "push_off": gaits[b]["push_off"],
+        table[b] = {"midstance_speed": gaits[b].get("midstance_speed"),
+                    "push_off": gaits[b].get("push_off"),
                     "ground_max_abs": fl[k].get("max_abs"),
                     "ground_multipliers_abs": fl[k].get("abs"),
                     "ground_step_width": walk[k].get("step_width"),
@@ -824,12 +833,184 @@ def bodies(ctx: Context) -> dict:
                     "order_parameter": [r["order_parameter_mean"] for r in rows],
                     "frequency": [r["dominant_frequency"] for r in rows],
                     "fallen": [r["fallen"] for r in rows],
-                    "wall_seconds": sum(r["wall_seconds"] for r in rows)}
+                    "end_time": [r["end_time"] for r in rows],
+                    "wall_seconds": sum(r["wall_seconds"] for r in rows),
+                    "walker_time": sum(4 * r["end_time"] for r in rows)}
     head = {b: {k: v for k, v in t.items()
-                if k not in ("rms", "regime", "fallen", "order_parameter", "frequency")}
+                if k not in ("rms", "regime", "fallen", "order_parameter", "frequency",
+                             "end_time")}
             for b, t in table.items()}
+    comparison = body_table(ctx, models, sweep=(ns, table))
     return {"headline": head, "N": ns, "models": table, "gaits": gaits, "duration": duration,
-            "groups": 4}
+            "groups": 4, "comparison": comparison}
+
+
+# --------------------------------------------------------------------------- the bodies' table
+# Deck frequencies of the damping curves [Hz] (the Millennium deck's 1.03 Hz is added). Quick:
+# the deck's frequency alone.
+BODY_DAMPING_HZ = (0.5, 0.8, 1.2)
+# Damping runs: the damping command's 1000 time units (the last STEADY_WINDOW measured); quick
+# 300 (a shorter transient, the same window).
+BODY_DAMPING_DURATION = (300.0, 1000.0)
+BODY_CRITICAL_DURATION = (300.0, 800.0)  # simulation method's runs [time units] (quick, full)
+BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bodies cost ~N^2)
+BODY_CRITICAL_RESOLUTION = (64, 8)  # simulation method's final bracket [walkers] (quick, full)
+# Arup's ramp for the bodies' individual walkers on MuJoCo: (start, add, every [time units],
+# duration [time units]); seeds. A body's individual walkers cost about 35 ms per walker and
+# time unit here (legs, 20 walkers) and each walker's own gait shooting 3-8 s, so the full
+# ramp here is far shorter than Arup's (`arup`: 50 + 10 every 298 time units to 260): 4 walkers
+# and 4 more every 20 time units to 12, which measures the cost but stays below any onset.
+BODY_RAMP = ((2.0, 2.0, 5.0, 12.0), (4.0, 4.0, 20.0, 60.0))
+BODY_RAMP_SEEDS = ((1,), (1, 2))
+BODY_RMS_N = 400  # the steady RMS is read at this N of the bridge sweep
+# the walker model beside the bodies (analytic engine)
+BODY_TABLE_WALKER = "hof"
+
+
+def _damping_row(r: dict, f_hz: float) -> dict:
+    return {"frequency_hz": f_hz, "damping_ns_per_m": _si(r.get("damping"), "damping"),
+            "added_mass_kg": _si(r.get("added_mass"), "mass"),
+            "error_ns_per_m": _si(r.get("damping_error"), "damping"),
+            "fell": r.get("fell"), "error": r.get("error"),
+            "damping": r.get("damping"), "damping_error": r.get("damping_error")}
+
+
+def _critical_outcome(c: dict) -> dict:
+    """A critical point's result with its falls counted (a fall is an outcome)."""
+    det = c.get("details") or {}
+    evals = det.get("evaluations") or []
+    growth = det.get("growth") or {}
+    return {**c, "fell": any((e.get("details") or {}).get("fell") for e in evals)
+            or any(g.get("fell") for g in growth.values()),
+            "falls_at_N": [int(n) for n, g in growth.items() if g.get("fell")]}
+
+
+def body_table(ctx: Context, names, *, sweep=None) -> dict:
+    """The comparison table of body models on the Millennium deck (issue 21), one row per body
+    in ``names`` (MuJoCo engine) and one for the walker model ``BODY_TABLE_WALKER`` (analytic
+    engine), beside the measured anchors:
+
+    - damping and added mass per walker against deck frequency (``BODY_DAMPING_HZ`` and the
+      deck's, A = 2.5 mm, error: the change when the measured window is halved), and the point
+      mass on the analytic engine at the deck frequency (the two engines' point mass agree);
+    - N_crit by damping (corrected for the added mass), by the in-step Floquet map and by
+      simulation (``BODY_CRITICAL_GROUPS`` groups), each with its stated error;
+    - the onset N of a ramp of individual walkers (``BODY_RAMP``, seeds ``BODY_RAMP_SEEDS``);
+    - the steady RMS at N = ``BODY_RMS_N`` and the cost per simulated walker per time unit, from
+      ``sweep`` = ``(ns, rows)`` of :func:`bodies`' bridge sweep where given.
+
+    A fall is a recorded outcome in every column (``fell``), never an error.
+    """
+    q = 0 if ctx.quick else 1
+    deck = cr.millennium_deck()
+    deck_table = {"mass": deck.mass, "damping": deck.damping, "stiffness": deck.stiffness}
+    deck_hz = round(units.to_si(deck.natural_frequency, "frequency"), 6)
+    freqs_hz = [deck_hz] if ctx.quick else sorted({*BODY_DAMPING_HZ, deck_hz})
+    base = _base(ctx, **{"run.engine": "mujoco", "crowd.seed": 0})
+    start, add, every, ramp_duration = BODY_RAMP[q]
+    seeds = BODY_RAMP_SEEDS[q]
+
+    def freq(f_hz):  # the deck's own frequency exactly (the damping method measures there)
+        return deck.natural_frequency if f_hz == deck_hz else units.from_si(f_hz, "frequency")
+
+    def scenarios(name):
+        if name == BODY_TABLE_WALKER:
+            return _base(ctx, **{"walker.model": name, "crowd.seed": 0})
+        return base.with_updates({"run.body": name})
+
+    everyone = [*names, BODY_TABLE_WALKER]
+    scs = {name: scenarios(name) for name in everyone}
+    methods = {name: "closed-form" if name == BODY_TABLE_WALKER else "simulation"
+               for name in everyone}
+    dscs = {name: sc.with_updates({"run.duration": BODY_DAMPING_DURATION[q]})
+            for name, sc in scs.items()}
+    # one sweep per kind of point, every body's points together (they run in parallel)
+    res = _sweep(ctx, "bodies-damping", damping_point, [
+        {"scenario": dscs[name].to_dict(), "frequency": freq(f),
+         "amplitude": DAMPING_AMPLITUDE, "method": methods[name]}
+        for name in everyone for f in freqs_hz])
+    curves = {name: [_damping_row(r, f) for r, f in
+                     zip(res[k * len(freqs_hz):(k + 1) * len(freqs_hz)], freqs_hz, strict=True)]
+              for k, name in enumerate(everyone)}
+    crit = _sweep(ctx, "bodies-critical", critical_point, [
+        pt for name in everyone for pt in (
+            {"scenario": dscs[name].to_dict(), "deck": deck_table, "method": "damping",
+             "damping_method": methods[name]},
+            {"scenario": scs[name].to_dict(), "deck": deck_table, "method": "floquet",
+             "phases": "in-step"})])
+    guesses = [next((c["n_crit"] for c in crit[2 * k:2 * k + 2] if c.get("n_crit") is not None),
+                    None) for k in range(len(everyone))]
+    sims = _sweep(ctx, "bodies-critical", critical_point, [
+        {"scenario": scs[name].with_updates({"run.duration": BODY_CRITICAL_DURATION[q]} | (
+            {} if name == BODY_TABLE_WALKER else
+            {"crowd.pedestrians": float(BODY_CRITICAL_GROUPS),
+             "crowd.groups": BODY_CRITICAL_GROUPS})).to_dict(),
+         "deck": deck_table, "method": "simulation", "guess": guess,
+         "resolution": BODY_CRITICAL_RESOLUTION[q], "per_walker": name == BODY_TABLE_WALKER}
+        for name, guess in zip(everyone, guesses, strict=True)])
+    ramps = _sweep(ctx, "bodies-ramp", simulate_point, [
+        _pt(scs[name].replace(surface=SurfaceParams(kind="bridge", bridge=deck)).with_updates({
+            "walkers.ramp": [start, add, every], "run.duration": ramp_duration,
+            "crowd.seed": s}), series=["envelope", "crowd_size"], series_step=1.0)
+        for name in everyone for s in seeds])
+    rows = {}
+    for k, name in enumerate(everyone):
+        sc = scs[name]
+        ramp = ramps[k * len(seeds):(k + 1) * len(seeds)]
+        walker_time = [_walker_time(r["series"]) for r in ramp]
+        cost = [r["wall_seconds"] / w for r, w in zip(ramp, walker_time, strict=True) if w]
+        rows[name] = {
+            "engine": sc.run.engine, "walker": sc.walker.model,
+            "body": sc.run.body if name != BODY_TABLE_WALKER else None,
+            "damping_method": methods[name], "damping": curves[name],
+            "critical": {"damping": _critical_outcome(crit[2 * k]),
+                         "floquet (in-step)": _critical_outcome(crit[2 * k + 1]),
+                         "simulation": _critical_outcome(sims[k])},
+            "ramp": {**_onsets(ramp), "seeds": list(seeds),
+                     "pedestrians_final": [r["pedestrians_final"] for r in ramp],
+                     "end_time": [r["end_time"] for r in ramp],
+                     "wall_seconds": [r["wall_seconds"] for r in ramp],
+                     "walker_time": walker_time,
+                     "series": [r["series"] for r in ramp]},
+            "cost_individual_s": float(np.mean(cost)) if cost else None,
+        }
+        if sweep is not None and name in sweep[1]:
+            ns, t = sweep
+            at = ns.index(BODY_RMS_N) if BODY_RMS_N in ns else None
+            rows[name]["rms_N"] = BODY_RMS_N if at is not None else None
+            rows[name]["rms"] = t[name]["rms"][at] if at is not None else None
+            rows[name]["rms_m"] = _si(rows[name]["rms"], "length")
+            rows[name]["rms_fell"] = bool(t[name]["fallen"][at]) if at is not None else None
+            rows[name]["cost_groups_s"] = (t[name]["wall_seconds"] / t[name]["walker_time"]
+                                           if t[name]["walker_time"] else None)
+    # the point mass on the analytic engine, at the deck frequency (the engines' agreement)
+    ref = _base(ctx, **{"crowd.seed": 0, "run.duration": BODY_DAMPING_DURATION[q]})
+    analytic = _sweep(ctx, "bodies-damping", damping_point, [
+        {"scenario": ref.to_dict(), "frequency": deck.natural_frequency,
+         "amplitude": DAMPING_AMPLITUDE, "method": "simulation"}])[0]
+    anchors = {"arup_stable_N": ARUP_STABLE_N, "arup_onset_N": ARUP_ONSET_N,
+               "arup_source": "Dallard et al. 2001 (Arup's crowd test on the north span)",
+               "damping_ns_per_m": -guidelines.ARUP_K.value,
+               "damping_source": guidelines.ARUP_K.source,
+               "damping_range_hz": [0.5, 1.0]}
+    fixed = {"deck": cr.deck_dict(deck), "frequencies_hz": freqs_hz,
+             "damping_amplitude_m": _si(DAMPING_AMPLITUDE, "length"),
+             "damping_duration": BODY_DAMPING_DURATION[q],
+             "critical_duration": BODY_CRITICAL_DURATION[q],
+             "critical_groups": BODY_CRITICAL_GROUPS,
+             "critical_resolution": BODY_CRITICAL_RESOLUTION[q],
+             "ramp": {"start": start, "add": add, "every": every, "duration": ramp_duration,
+                      "seeds": list(seeds)},
+             "rms_N": BODY_RMS_N, "seed": 0, "walker": BODY_TABLE_WALKER,
+             "cost": "wall seconds per simulated walker per time unit, shared machine"}
+    return {"fixed": fixed, "anchors": anchors, "rows": rows,
+            "point_mass_analytic": _damping_row(analytic, deck_hz)}
+
+
+def _walker_time(series: dict) -> float:
+    """Walker time units on the deck of a ramp run: the integral of its crowd size."""
+    t, n = np.asarray(series["t"]), np.asarray(series["crowd_size"])
+    return float(np.sum(0.5 * (n[1:] + n[:-1]) * np.diff(t))) if t.size > 1 else 0.0
 
 
 # --------------------------------------------------------------------------- walker models
