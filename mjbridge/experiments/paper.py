@@ -840,7 +840,7 @@ def bodies(ctx: Context) -> dict:
                 if k not in ("rms", "regime", "fallen", "order_parameter", "frequency",
                              "end_time")}
             for b, t in table.items()}
-    comparison = body_table(ctx, models, sweep=(ns, table))
+    comparison = body_table(ctx, (*models, BODY_TABLE_WALKER), sweep=(ns, table))
     return {"headline": head, "N": ns, "models": table, "gaits": gaits, "duration": duration,
             "groups": 4, "comparison": comparison}
 
@@ -850,8 +850,8 @@ def bodies(ctx: Context) -> dict:
 # the deck's frequency alone.
 BODY_DAMPING_HZ = (0.5, 0.8, 1.2)
 # Damping runs: the damping command's 1000 time units (the last STEADY_WINDOW measured); quick
-# 300 (a shorter transient, the same window).
-BODY_DAMPING_DURATION = (300.0, 1000.0)
+# 250 (a shorter transient, the same window).
+BODY_DAMPING_DURATION = (250.0, 1000.0)
 BODY_CRITICAL_DURATION = (300.0, 800.0)  # simulation method's runs [time units] (quick, full)
 BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bodies cost ~N^2)
 BODY_CRITICAL_RESOLUTION = (64, 8)  # simulation method's final bracket [walkers] (quick, full)
@@ -865,6 +865,7 @@ BODY_RAMP_SEEDS = ((1,), (1, 2))
 BODY_RMS_N = 400  # the steady RMS is read at this N of the bridge sweep
 # the walker model beside the bodies (analytic engine)
 BODY_TABLE_WALKER = "hof"
+BODY_COLUMNS = ("damping", "critical damping", "critical floquet", "critical simulation", "ramp")
 
 
 def _damping_row(r: dict, f_hz: float) -> dict:
@@ -885,22 +886,30 @@ def _critical_outcome(c: dict) -> dict:
             "falls_at_N": [int(n) for n, g in growth.items() if g.get("fell")]}
 
 
-def body_table(ctx: Context, names, *, sweep=None) -> dict:
-    """The comparison table of body models on the Millennium deck (issue 21), one row per body
-    in ``names`` (MuJoCo engine) and one for the walker model ``BODY_TABLE_WALKER`` (analytic
-    engine), beside the measured anchors:
+def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict:
+    """The comparison table on the Millennium deck (issue 21): one row per name in ``names``, a
+    body model (the biped on the MuJoCo engine) or a walker model (its own engine, e.g.
+    ``BODY_TABLE_WALKER``), beside the measured anchors. Columns (``columns``, a subset of
+    ``BODY_COLUMNS``; the others are left out of the rows):
 
-    - damping and added mass per walker against deck frequency (``BODY_DAMPING_HZ`` and the
-      deck's, A = 2.5 mm, error: the change when the measured window is halved), and the point
-      mass on the analytic engine at the deck frequency (the two engines' point mass agree);
-    - N_crit by damping (corrected for the added mass), by the in-step Floquet map and by
-      simulation (``BODY_CRITICAL_GROUPS`` groups), each with its stated error;
-    - the onset N of a ramp of individual walkers (``BODY_RAMP``, seeds ``BODY_RAMP_SEEDS``);
-    - the steady RMS at N = ``BODY_RMS_N`` and the cost per simulated walker per time unit, from
-      ``sweep`` = ``(ns, rows)`` of :func:`bodies`' bridge sweep where given.
+    - ``damping``: damping and added mass per walker against deck frequency
+      (``BODY_DAMPING_HZ`` and the deck's, A = 2.5 mm; error: the change when the measured
+      window is halved; a walker model's closed form where it has one), and the point mass on
+      the analytic engine at the deck frequency (the two engines' point mass agree);
+    - ``critical damping``, ``critical floquet``, ``critical simulation``: N_crit by damping
+      (corrected for the added mass), by the in-step Floquet map and by simulation (a body:
+      ``BODY_CRITICAL_GROUPS`` identical groups; a walker model: each walker its own), each with
+      its stated error;
+    - ``ramp``: the onset N of a ramp of individual walkers (``BODY_RAMP``, seeds
+      ``BODY_RAMP_SEEDS``) and their cost per walker per time unit;
+    - from ``sweep`` = ``(ns, rows)`` of :func:`bodies`' bridge sweep where given: the steady RMS
+      at N = ``BODY_RMS_N`` and the cost per simulated biped per time unit of P groups.
 
     A fall is a recorded outcome in every column (``fell``), never an error.
     """
+    unknown = set(columns) - set(BODY_COLUMNS)
+    if unknown:
+        raise MjbridgeError(f"unknown columns {sorted(unknown)}; known: {', '.join(BODY_COLUMNS)}")
     q = 0 if ctx.quick else 1
     deck = cr.millennium_deck()
     deck_table = {"mass": deck.mass, "damping": deck.damping, "stiffness": deck.stiffness}
@@ -913,67 +922,78 @@ def body_table(ctx: Context, names, *, sweep=None) -> dict:
     def freq(f_hz):  # the deck's own frequency exactly (the damping method measures there)
         return deck.natural_frequency if f_hz == deck_hz else units.from_si(f_hz, "frequency")
 
+    def is_walker(name):
+        return name in walkers.names()
+
     def scenarios(name):
-        if name == BODY_TABLE_WALKER:
+        if is_walker(name):
             return _base(ctx, **{"walker.model": name, "crowd.seed": 0})
         return base.with_updates({"run.body": name})
 
-    everyone = [*names, BODY_TABLE_WALKER]
+    everyone = list(names)
     scs = {name: scenarios(name) for name in everyone}
-    methods = {name: "closed-form" if name == BODY_TABLE_WALKER else "simulation"
-               for name in everyone}
+    methods = {name: "closed-form" if is_walker(name) and walkers.get(name).closed_form
+               else "simulation" for name in everyone}
     dscs = {name: sc.with_updates({"run.duration": BODY_DAMPING_DURATION[q]})
             for name, sc in scs.items()}
-    # one sweep per kind of point, every body's points together (they run in parallel)
-    res = _sweep(ctx, "bodies-damping", damping_point, [
-        {"scenario": dscs[name].to_dict(), "frequency": freq(f),
-         "amplitude": DAMPING_AMPLITUDE, "method": methods[name]}
-        for name in everyone for f in freqs_hz])
-    curves = {name: [_damping_row(r, f) for r, f in
-                     zip(res[k * len(freqs_hz):(k + 1) * len(freqs_hz)], freqs_hz, strict=True)]
-              for k, name in enumerate(everyone)}
-    crit = _sweep(ctx, "bodies-critical", critical_point, [
-        pt for name in everyone for pt in (
-            {"scenario": dscs[name].to_dict(), "deck": deck_table, "method": "damping",
-             "damping_method": methods[name]},
-            {"scenario": scs[name].to_dict(), "deck": deck_table, "method": "floquet",
-             "phases": "in-step"})])
-    guesses = [next((c["n_crit"] for c in crit[2 * k:2 * k + 2] if c.get("n_crit") is not None),
-                    None) for k in range(len(everyone))]
-    sims = _sweep(ctx, "bodies-critical", critical_point, [
-        {"scenario": scs[name].with_updates({"run.duration": BODY_CRITICAL_DURATION[q]} | (
-            {} if name == BODY_TABLE_WALKER else
-            {"crowd.pedestrians": float(BODY_CRITICAL_GROUPS),
-             "crowd.groups": BODY_CRITICAL_GROUPS})).to_dict(),
-         "deck": deck_table, "method": "simulation", "guess": guess,
-         "resolution": BODY_CRITICAL_RESOLUTION[q], "per_walker": name == BODY_TABLE_WALKER}
-        for name, guess in zip(everyone, guesses, strict=True)])
-    ramps = _sweep(ctx, "bodies-ramp", simulate_point, [
-        _pt(scs[name].replace(surface=SurfaceParams(kind="bridge", bridge=deck)).with_updates({
-            "walkers.ramp": [start, add, every], "run.duration": ramp_duration,
-            "crowd.seed": s}), series=["envelope", "crowd_size"], series_step=1.0)
-        for name in everyone for s in seeds])
-    rows = {}
-    for k, name in enumerate(everyone):
-        sc = scs[name]
-        ramp = ramps[k * len(seeds):(k + 1) * len(seeds)]
-        walker_time = [_walker_time(r["series"]) for r in ramp]
-        cost = [r["wall_seconds"] / w for r, w in zip(ramp, walker_time, strict=True) if w]
-        rows[name] = {
-            "engine": sc.run.engine, "walker": sc.walker.model,
-            "body": sc.run.body if name != BODY_TABLE_WALKER else None,
-            "damping_method": methods[name], "damping": curves[name],
-            "critical": {"damping": _critical_outcome(crit[2 * k]),
-                         "floquet (in-step)": _critical_outcome(crit[2 * k + 1]),
-                         "simulation": _critical_outcome(sims[k])},
-            "ramp": {**_onsets(ramp), "seeds": list(seeds),
-                     "pedestrians_final": [r["pedestrians_final"] for r in ramp],
-                     "end_time": [r["end_time"] for r in ramp],
-                     "wall_seconds": [r["wall_seconds"] for r in ramp],
-                     "walker_time": walker_time,
-                     "series": [r["series"] for r in ramp]},
-            "cost_individual_s": float(np.mean(cost)) if cost else None,
-        }
+    rows = {name: {"engine": sc.run.engine, "walker": sc.walker.model,
+                   "body": None if is_walker(name) else sc.run.body,
+                   "damping_method": methods[name], "critical": {}}
+            for name, sc in scs.items()}
+    # one sweep per kind of point, every row's points together (they run in parallel)
+    if "damping" in columns:
+        res = _sweep(ctx, "bodies-damping", damping_point, [
+            {"scenario": dscs[name].to_dict(), "frequency": freq(f),
+             "amplitude": DAMPING_AMPLITUDE, "method": methods[name]}
+            for name in everyone for f in freqs_hz])
+        for k, name in enumerate(everyone):
+            rows[name]["damping"] = [_damping_row(r, f) for r, f in zip(
+                res[k * len(freqs_hz):(k + 1) * len(freqs_hz)], freqs_hz, strict=True)]
+    found = {}
+    for column, label, point in (
+            ("critical damping", "damping", lambda name: {
+                "scenario": dscs[name].to_dict(), "deck": deck_table, "method": "damping",
+                "damping_method": methods[name]}),
+            ("critical floquet", "floquet (in-step)", lambda name: {
+                "scenario": scs[name].to_dict(), "deck": deck_table, "method": "floquet",
+                "phases": "in-step"})):
+        if column in columns:
+            for name, c in zip(everyone, _sweep(ctx, "bodies-critical", critical_point,
+                                                [point(name) for name in everyone]),
+                               strict=True):
+                rows[name]["critical"][label] = _critical_outcome(c)
+                if c.get("n_crit") is not None:
+                    found.setdefault(name, c["n_crit"])
+    if "critical simulation" in columns:
+        sims = _sweep(ctx, "bodies-critical", critical_point, [
+            {"scenario": scs[name].with_updates({"run.duration": BODY_CRITICAL_DURATION[q]} | (
+                {} if is_walker(name) else
+                {"crowd.pedestrians": float(BODY_CRITICAL_GROUPS),
+                 "crowd.groups": BODY_CRITICAL_GROUPS})).to_dict(),
+             "deck": deck_table, "method": "simulation", "guess": found.get(name),
+             "resolution": BODY_CRITICAL_RESOLUTION[q], "per_walker": is_walker(name)}
+            for name in everyone])
+        for name, c in zip(everyone, sims, strict=True):
+            rows[name]["critical"]["simulation"] = _critical_outcome(c)
+    if "ramp" in columns:
+        ramps = _sweep(ctx, "bodies-ramp", simulate_point, [
+            _pt(scs[name].replace(surface=SurfaceParams(kind="bridge", bridge=deck))
+                .with_updates({"walkers.ramp": [start, add, every],
+                               "run.duration": ramp_duration, "crowd.seed": s}),
+                series=["envelope", "crowd_size"], series_step=1.0)
+            for name in everyone for s in seeds])
+        for k, name in enumerate(everyone):
+            ramp = ramps[k * len(seeds):(k + 1) * len(seeds)]
+            walker_time = [_walker_time(r["series"]) for r in ramp]
+            cost = [r["wall_seconds"] / w for r, w in zip(ramp, walker_time, strict=True) if w]
+            rows[name]["ramp"] = {**_onsets(ramp), "seeds": list(seeds),
+                                  "pedestrians_final": [r["pedestrians_final"] for r in ramp],
+                                  "end_time": [r["end_time"] for r in ramp],
+                                  "wall_seconds": [r["wall_seconds"] for r in ramp],
+                                  "walker_time": walker_time,
+                                  "series": [r["series"] for r in ramp]}
+            rows[name]["cost_individual_s"] = float(np.mean(cost)) if cost else None
+    for name in everyone:
         if sweep is not None and name in sweep[1]:
             ns, t = sweep
             at = ns.index(BODY_RMS_N) if BODY_RMS_N in ns else None
@@ -984,10 +1004,12 @@ def body_table(ctx: Context, names, *, sweep=None) -> dict:
             rows[name]["cost_groups_s"] = (t[name]["wall_seconds"] / t[name]["walker_time"]
                                            if t[name]["walker_time"] else None)
     # the point mass on the analytic engine, at the deck frequency (the engines' agreement)
-    ref = _base(ctx, **{"crowd.seed": 0, "run.duration": BODY_DAMPING_DURATION[q]})
-    analytic = _sweep(ctx, "bodies-damping", damping_point, [
-        {"scenario": ref.to_dict(), "frequency": deck.natural_frequency,
-         "amplitude": DAMPING_AMPLITUDE, "method": "simulation"}])[0]
+    analytic = None
+    if "damping" in columns:
+        ref = _base(ctx, **{"crowd.seed": 0, "run.duration": BODY_DAMPING_DURATION[q]})
+        analytic = _damping_row(_sweep(ctx, "bodies-damping", damping_point, [
+            {"scenario": ref.to_dict(), "frequency": deck.natural_frequency,
+             "amplitude": DAMPING_AMPLITUDE, "method": "simulation"}])[0], deck_hz)
     anchors = {"arup_stable_N": ARUP_STABLE_N, "arup_onset_N": ARUP_ONSET_N,
                "arup_source": "Dallard et al. 2001 (Arup's crowd test on the north span)",
                "damping_ns_per_m": -guidelines.ARUP_K.value,
@@ -1004,7 +1026,7 @@ def body_table(ctx: Context, names, *, sweep=None) -> dict:
              "rms_N": BODY_RMS_N, "seed": 0, "walker": BODY_TABLE_WALKER,
              "cost": "wall seconds per simulated walker per time unit, shared machine"}
     return {"fixed": fixed, "anchors": anchors, "rows": rows,
-            "point_mass_analytic": _damping_row(analytic, deck_hz)}
+            "point_mass_analytic": analytic, "columns": list(columns)}
 
 
 def _walker_time(series: dict) -> float:
