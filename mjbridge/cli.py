@@ -45,7 +45,7 @@ from mjbridge.analysis.modes import mode_summary
 from mjbridge.engines import ENGINES, check_checkpoints, simulate
 from mjbridge.errors import MjbridgeError, ScenarioError
 from mjbridge.experiments.declarative import add_parsers as add_sweep_parsers
-from mjbridge.experiments.report import write
+from mjbridge.experiments.report import update_bodies, write
 from mjbridge.files import check_folder, check_output
 from mjbridge.files import json_safe as _json_safe
 from mjbridge.limits import bipeds, check_jobs, check_run
@@ -389,6 +389,9 @@ def _cmd_reproduce(args) -> int:
     check_folder(args.out, what="--out")
     if args.report is not None:
         check_output(args.report, (".md",), "report", option="--report")
+        if args.names == ["bodies"] and not args.report.is_file():
+            raise MjbridgeError(f"--report {args.report}: no report to update (`mjbridge "
+                                "reproduce all --report` writes one)")
     if args.list or not args.names:
         for name in experiments.names():
             print(f"{name:10s} {experiments.describe(name)}")
@@ -403,9 +406,14 @@ def _cmd_reproduce(args) -> int:
         report[name] = head
         if not args.json:
             print(f"{name}: {json.dumps(head)}")
-    if args.report is not None:
+    if args.report is not None and args.names == ["bodies"]:  # its rows and section in place
+        update_bodies(args.out, args.report)
+        if not args.json:
+            print(f"updated the bodies' rows and section of {args.report}")
+    elif args.report is not None:
         if args.names != ["all"]:
-            raise MjbridgeError("--report needs `mjbridge reproduce all` (it reads every result)")
+            raise MjbridgeError("--report needs `mjbridge reproduce all` (it reads every result) "
+                                "or `mjbridge reproduce bodies` (it updates the bodies' rows)")
         figures = Path(args.out)
         try:
             figures = figures.resolve().relative_to(args.report.resolve().parent)

@@ -79,3 +79,52 @@ def test_unknown_column_is_refused():
     with pytest.raises(Exception, match="unknown columns"):
         body_table(QUICK, ("point-mass",), columns=("damping", "colour"))
     assert "ramp" in BODY_COLUMNS
+
+
+def _row(body, c, fell=False, crit=None):
+    point = {"frequency_hz": 1.029702, "damping_ns_per_m": None if fell else c,
+             "added_mass_kg": None if fell else 40.0, "error_ns_per_m": None if fell else 1.0,
+             "fell": fell, "error": None}
+    return {"engine": "mujoco", "walker": "biped", "body": body, "damping_method": "simulation",
+            "damping": [point], "critical": crit, "rms_N": 400, "rms_m": 0.05, "rms_fell": fell,
+            "cost_groups_s": 0.002, "cost_individual_s": None,
+            "ramp": {"onset_N_by_seed": [None, None], "seeds": [1, 2],
+                     "pedestrians_final": [12.0, 12.0], "end_time": [60.0, 31.5],
+                     "falls_by_seed": [0, 3 if fell else 0]}}
+
+
+def test_report_shows_falls_as_outcomes_and_checks_the_walking_bodies():
+    """A body that falls has its falls in its cells and takes no part in the verdict; a walking
+    body's N_crit by damping and by simulation must agree within their errors (150 +- 10 and
+    157 +- 8 do, 150 +- 1 and 157 +- 1 do not)."""
+    from mjbridge.experiments.report import bodies_table_lines, bodies_table_row
+
+    def table(err):
+        walks = {"damping": {"n_crit": 150.0, "error": err, "method": "damping"},
+                 "simulation": {"n_crit": 157.0, "error": err - 2 if err > 2 else err,
+                                "method": "simulation"}}
+        falls = {"damping": {"n_crit": None, "error": None, "method": "damping", "fell": True},
+                 "floquet (in-step)": {"n_crit": 1.0, "error": 1.0, "method": "floquet"},
+                 "simulation": {"n_crit": 4.0, "error": 0.0, "method": "simulation",
+                                "fell": True, "falls_at_N": [4]}}
+        rows = {"point-mass": _row("point-mass", -62.0, crit=walks),
+                "jointed": _row("jointed", None, fell=True, crit=falls)}
+        fixed = {"deck": {"mass_kg": 113000.0, "frequency_hz": 1.0297018, "damping_ratio": 0.0075},
+                 "frequencies_hz": [1.029702], "damping_amplitude_m": 0.0025,
+                 "damping_duration": 1000.0, "critical_duration": 800.0, "critical_groups": 4,
+                 "critical_resolution": 8, "rms_N": 400, "seed": 0, "walker": "hof",
+                 "ramp": {"start": 4, "add": 4, "every": 20, "duration": 60, "seeds": [1, 2]},
+                 "cost": "wall seconds"}
+        anchors = {"arup_stable_N": 156, "arup_onset_N": 166, "arup_source": "Dallard",
+                   "damping_ns_per_m": -300.0, "damping_source": "Dallard",
+                   "damping_range_hz": [0.5, 1.0]}
+        return {"comparison": {"fixed": fixed, "anchors": anchors, "rows": rows,
+                               "point_mass_analytic": None}, "groups": 4, "duration": 800.0}
+
+    lines = bodies_table_lines(table(10.0))
+    jointed = next(ln for ln in lines if ln.startswith("| `jointed`"))
+    assert "falls (no damping measured)" in jointed and "falls at N = 4" in jointed
+    assert "(a biped fell)" in jointed and "falls by seed [0, 3]" in jointed
+    assert jointed.split(" | ")[2] == "falls"
+    assert bodies_table_row(table(10.0))[5] == "reproduced"
+    assert bodies_table_row(table(1.0))[5] == "partly"

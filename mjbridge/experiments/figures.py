@@ -369,6 +369,59 @@ def bodies(d, path):
     ax2.set_title("synchrony of the bipeds' steps", fontsize=9)
     ax2.legend(fontsize=8)
     fig.tight_layout()
+    if "comparison" in d:
+        body_damping(d["comparison"], Path(path).with_name(BODY_DAMPING_FIGURE))
+    return _save(fig, path)
+
+
+# the c(f) figure of the bodies' comparison table, beside bodies.png
+BODY_DAMPING_FIGURE = "bodies_damping.png"
+
+
+def body_damping(t, path):
+    """Damping and added mass per walker against deck frequency for each row of the bodies'
+    comparison table (error bars: the stated errors; a fall marked at c = 0), the point mass on
+    the analytic engine at the deck frequency, and Arup's measured -300 N s/m near 1 Hz."""
+    plt = _plt()
+    fx, an = t["fixed"], t["anchors"]
+    f_deck = fx["deck"]["frequency_hz"]
+    fig, (ac, am) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for k, (name, row) in enumerate(t["rows"].items()):
+        curve = row.get("damping") or []
+        ok = [r for r in curve if r["damping_ns_per_m"] is not None]
+        fell = [r for r in curve if r.get("fell")]
+        label = name if row["body"] else f"{name} ({row['walker']} walker model, "
+        label += "" if row["body"] else f"{row['engine']} engine, {row['damping_method']})"
+        if ok:
+            f = [r["frequency_hz"] for r in ok]
+            ac.errorbar(f, [r["damping_ns_per_m"] for r in ok],
+                        yerr=[r["error_ns_per_m"] or 0.0 for r in ok], fmt="o-", ms=4,
+                        capsize=3, color=f"C{k}", label=label)
+            am.plot(f, [r["added_mass_kg"] for r in ok], "o-", ms=4, color=f"C{k}", label=label)
+        if fell:
+            ac.scatter([r["frequency_hz"] for r in fell], [0.0] * len(fell), marker="x", s=60,
+                       color=f"C{k}", label=f"{name}: fell (no damping)", zorder=4)
+    pm = t.get("point_mass_analytic")
+    if pm and pm["damping_ns_per_m"] is not None:
+        ac.errorbar([pm["frequency_hz"]], [pm["damping_ns_per_m"]],
+                    yerr=[pm["error_ns_per_m"] or 0.0], fmt="s", mfc="none", color="k",
+                    capsize=3, label="point mass, analytic engine")
+    lo, hi = an["damping_range_hz"]
+    ac.plot([lo, hi], [an["damping_ns_per_m"]] * 2, "-", color="tab:red", lw=2,
+            label=f"measured: about {an['damping_ns_per_m']:g} N s/m per walker "
+                  "(Dallard et al. 2001)")
+    for ax in (ac, am):
+        ax.axvline(f_deck, color="k", lw=0.6, ls="--")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_xlabel("deck frequency [Hz]")
+    ac.set_ylabel("damping per walker c [N s/m]")
+    am.set_ylabel("added mass per walker [kg]")
+    ac.set_title(f"deck moving {1000 * fx['damping_amplitude_m']:g} mm, "
+                 f"{fx['damping_duration']:g} time units, the last 200 measured "
+                 "(bars: change when that window is halved)", fontsize=8)
+    am.set_title(f"Millennium deck {f_deck:.4g} Hz (dashed)", fontsize=8)
+    ac.legend(fontsize=7)
+    am.legend(fontsize=7)
     return _save(fig, path)
 
 

@@ -119,6 +119,168 @@ def models_rows(m: dict) -> list[tuple]:
     return rows
 
 
+BODIES_SECTION = "## Bodies on the Millennium deck"
+BODY_TABLE_CLAIM = ("(beyond the paper) richer bodies on the Millennium deck: damping, critical "
+                    "crowd, ramp onset, RMS and cost against the point mass")
+
+
+def _crit_cell(c: dict | None) -> str:
+    """One N_crit cell: the number and its error, or the outcome (a fall, none, not resolved,
+    or the method's refusal)."""
+    if c is None:
+        return "-"
+    if c.get("n_crit") is not None:
+        text = f"{_f(c['n_crit'], 4)} ± {_f(c.get('error'), 2)}"
+        if c.get("falls_at_N"):
+            text += f" (falls at N = {', '.join(str(n) for n in sorted(c['falls_at_N']))})"
+        elif c.get("fell"):
+            text += " (a walker fell)"
+        return text
+    if c.get("fell"):
+        return "falls (no damping measured)"
+    det = c.get("details") or {}
+    if det.get("noise_driven"):
+        return "not resolved (the walkers' own forcing hides the growth)"
+    if isinstance(c.get("error"), str):
+        return f"refused: {c['error']}"
+    return "none (the walkers damp the deck)" if c.get("method") == "damping" else "none"
+
+
+def _deck_point(row: dict, f_hz: float) -> dict | None:
+    curve = row.get("damping") or []
+    return min(curve, key=lambda r: abs(r["frequency_hz"] - f_hz)) if curve else None
+
+
+def _damping_cell(r: dict | None) -> str:
+    if r is None:
+        return "-"
+    if r.get("fell"):
+        return "falls"
+    if r["damping_ns_per_m"] is None:
+        return r.get("error") or "n/a"
+    err = f" ± {_f(r['error_ns_per_m'], 2)}" if r["error_ns_per_m"] else ""
+    return f"{_f(r['damping_ns_per_m'], 4)}{err}"
+
+
+def _ramp_cell(r: dict | None, fixed: dict) -> str:
+    if r is None:
+        return "-"
+    onsets = ", ".join(_f(n) if n is not None else "none" for n in r["onset_N_by_seed"])
+    reach = max(r["pedestrians_final"]) if r["pedestrians_final"] else None
+    text = f"{onsets} (seeds {', '.join(str(s) for s in r['seeds'])}"
+    if all(n is None for n in r["onset_N_by_seed"]):
+        text += f"; the ramp reached N = {_f(reach)} by t = {_f(max(r['end_time']), 4)}"
+    text += ")"
+    if any(r["falls_by_seed"]):
+        text += f", falls by seed {r['falls_by_seed']}"
+    return text
+
+
+def _ms(x) -> str:
+    return "-" if x is None else f"{1000 * x:.3g}"
+
+
+def bodies_table_lines(bd: dict) -> list[str]:
+    """The section of ``mjbridge reproduce bodies``' comparison table: one row per body and
+    walker model, the measured anchors, and c(f) per row."""
+    t = bd["comparison"]
+    fx, an = t["fixed"], t["anchors"]
+    dk = fx["deck"]
+    f_deck = dk["frequency_hz"]
+    rp = fx["ramp"]
+    lines = [BODIES_SECTION, "",
+             "Every registered body model (the biped on the MuJoCo engine) and the "
+             f"`{fx['walker']}`"
+             f" walker model (its own engine) on the Millennium deck ({dk['mass_kg']:.4g} kg, "
+             f"{f_deck:.4g} Hz, zeta {100 * dk['damping_ratio']:.3g} %), beside the measured "
+             "anchors (`mjbridge reproduce bodies`; figure "
+             "[bodies_damping.png](docs/reproduction/bodies_damping.png)). Settings: damping at "
+             f"A = {1000 * fx['damping_amplitude_m']:g} mm over {fx['damping_duration']:g} time "
+             "units, the last 200 measured (error: the change when that window is halved), "
+             "seed 0; N_crit by damping (B / -c, corrected for the added mass), by the in-step "
+             "Floquet map (all walkers in one biped; error 1 walker), and by simulation "
+             f"({fx['critical_groups']} identical groups for a body, each walker its own for a "
+             f"walker model; {fx['critical_duration']:g} time units per run, final bracket "
+             f"{fx['critical_resolution']} walkers); ramp: {_f(rp['start'])} individual walkers "
+             f"and {_f(rp['add'])} more every {_f(rp['every'])} time units for "
+             f"{_f(rp['duration'])}, seeds {', '.join(str(s) for s in rp['seeds'])}; RMS at "
+             f"N = {fx['rms_N']} from the bridge sweep (P = {bd['groups']}, "
+             f"{_f(bd['duration'])} time units); cost: {fx['cost']} (P groups from the bridge "
+             "sweep / individual walkers from the ramp). A fall is an outcome: the cell says "
+             "so." + (" **These numbers come from a --quick run.**"
+                      if bd.get("meta", {}).get("quick") else ""),
+             "",
+             f"| row | engine | c at {f_deck:.3g} Hz [N s/m] | added mass [kg] | N_crit damping "
+             "| N_crit Floquet (in step) | N_crit simulation | ramp onset N | RMS at "
+             f"N = {fx['rms_N']} [m] | cost [ms per walker per time unit] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, row in t["rows"].items():
+        d = _deck_point(row, f_deck)
+        crit = row.get("critical", {})
+        rms = "-"
+        if row.get("rms_N") is not None:
+            rms = _f(row["rms_m"], 3) + (" (a biped fell)" if row.get("rms_fell") else "")
+        label = f"`{name}`" + ("" if row["body"] else f" ({row['damping_method']} damping)")
+        lines.append(" | ".join([
+            f"| {label}", row["engine"], _damping_cell(d),
+            _f(d["added_mass_kg"], 3) if d and d["added_mass_kg"] is not None else "-",
+            _crit_cell(crit.get("damping")), _crit_cell(crit.get("floquet (in-step)")),
+            _crit_cell(crit.get("simulation")), _ramp_cell(row.get("ramp"), fx), rms,
+            f"{_ms(row.get('cost_groups_s'))} / {_ms(row.get('cost_individual_s'))} |"]))
+    pm = t.get("point_mass_analytic")
+    if pm:
+        lines.append(f"| point mass | analytic | {_damping_cell(pm)} | {_f(pm['added_mass_kg'], 3)}"
+                     " | - | - | - | - | - | - |")
+    lo, hi = an["damping_range_hz"]
+    lines += [f"| measured (Arup's crowd test) | - | about {_f(an['damping_ns_per_m'])} "
+              f"({_f(lo)}-{_f(hi)} Hz) | - | - | - | - | stable at {an['arup_stable_N']}, "
+              f"sudden motion at {an['arup_onset_N']} | - | - |", "",
+              f"Measured anchors: {an['arup_source']}; {an['damping_source']}.", "",
+              "Damping per walker against deck frequency [N s/m] (added mass [kg]):", ""]
+    freqs = fx["frequencies_hz"]
+    lines += ["| row | " + " | ".join(f"{f:.4g} Hz" for f in freqs) + " |",
+              "|---|" + "---|" * len(freqs)]
+    for name, row in t["rows"].items():
+        cells = []
+        for r in row.get("damping") or []:
+            cell = _damping_cell(r)
+            if r["added_mass_kg"] is not None and not r.get("fell"):
+                cell += f" ({_f(r['added_mass_kg'], 3)})"
+            cells.append(cell)
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def bodies_table_row(bd: dict) -> tuple:
+    """The report row of the bodies' comparison table; its verdict: reproduced when every body
+    that walks without a fall has its N_crit by damping and by simulation agree within their
+    stated errors (the linear prediction and the coupled runs), else partly."""
+    t = bd["comparison"]
+    f_deck = t["fixed"]["deck"]["frequency_hz"]
+    parts, agree = [], True
+    for name, row in t["rows"].items():
+        crit = row.get("critical", {})
+        d = _deck_point(row, f_deck)
+        parts.append(f"{name}: c {_damping_cell(d)} N s/m, N_crit damping "
+                     f"{_crit_cell(crit.get('damping'))}, simulation "
+                     f"{_crit_cell(crit.get('simulation'))}")
+        if row["body"] and not any(c.get("fell") for c in crit.values()):
+            a, b = crit.get("damping") or {}, crit.get("simulation") or {}
+            if a.get("n_crit") is None or b.get("n_crit") is None:
+                agree = False
+            else:
+                agree &= abs(a["n_crit"] - b["n_crit"]) <= (a.get("error") or 0.0) + (
+                    b.get("error") or 0.0)
+    an = t["anchors"]
+    return (BODY_TABLE_CLAIM, f"Arup: stable at {an['arup_stable_N']}, sudden motion at "
+            f"{an['arup_onset_N']}; about {_f(an['damping_ns_per_m'])} N s/m per walker",
+            "; ".join(parts) + f" (table: {BODIES_SECTION[3:]})", "`mjbridge reproduce bodies`",
+            "bodies_damping.png", REPRODUCED if agree else PARTLY,
+            "Rule: reproduced when every body that walks without a fall has its N_crit by "
+            "damping and by simulation agree within their stated errors; a body that falls "
+            "shows its falls as outcomes. The section below gives every column.")
+
+
 def build(folder: str | Path, figure_dir: str | None = None) -> str:
     """The report's markdown from the experiment data in ``folder``."""
     folder = Path(folder)
@@ -330,6 +492,8 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
             "frequency at every N, so it has no rest regime by construction: the row is then "
             "partly reproduced and its numbers say what the sway changes. Onsets are to the "
             "grid spacing of this shorter, coarser sweep.")
+        if "comparison" in bd:
+            row(*bodies_table_row(bd))
     if (folder / "arup.json").is_file():
         row(*arup_row(_load(folder, "arup")["headline"]))
     if (folder / "models.json").is_file():
@@ -410,6 +574,8 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
         "",
     ]
     lines += speed_lines(d["figS4"], d["figS5"])
+    if (folder / "bodies.json").is_file() and "comparison" in _load(folder, "bodies"):
+        lines += bodies_table_lines(_load(folder, "bodies"))
     onsets = folder.parent / SPAN_ONSETS
     if onsets.is_file():
         lines += span_onsets_lines(json.loads(onsets.read_text(encoding="utf-8")))
@@ -799,6 +965,50 @@ def update(folder: str | Path, path: str | Path) -> Path:
     if start is not None:
         end = next((i for i, ln in enumerate(lines) if i > start and ln.startswith("## ")
                     and ln != "## Periodic thresholds of Figs. S4 and S5"), len(lines))
+        lines[start:end] = section
+    else:
+        end = next((i for i, ln in enumerate(lines) if ln == "## First onsets on the real spans"),
+                   len(lines))
+        lines[end:end] = section
+    return write_text(path, "\n".join(lines))
+
+
+def update_bodies(folder: str | Path, path: str | Path) -> Path:
+    """Rewrite the bodies' rows, their notes and the bodies' section of the report at ``path``
+    from ``folder/bodies.json`` (after ``mjbridge reproduce bodies``), leaving every other line
+    as it is; a row or the section that is not there yet is added (rows after the last
+    ``reproduce bodies`` row, or at the end of the table; the section before the first onsets on
+    the real spans, or at the end)."""
+    folder, path = Path(folder), Path(path)
+    lines = path.read_text(encoding="utf-8").split("\n")
+    bd = _load(folder, "bodies")
+    if "comparison" not in bd:
+        raise ValueError(f"{folder / 'bodies.json'}: no comparison table")
+    row = bodies_table_row(bd)
+    at = [i for i, ln in enumerate(lines) if ln.startswith(f"| {row[0]} |")]
+    figs = "docs/reproduction"
+    old = [i for i, ln in enumerate(lines) if "| `mjbridge reproduce bodies` |" in ln]
+    if old:
+        figs = lines[old[0]].split("](")[1].rsplit("/", 1)[0]
+    if len(at) == 1:
+        lines[at[0]] = table_line(row, figs)
+    else:
+        table = [i for i, ln in enumerate(lines) if ln.startswith("| ")]
+        where = (old[-1] if old else table[-1]) + 1
+        lines.insert(where, table_line(row, figs))
+    notes = [i for i, ln in enumerate(lines) if ln.startswith(f"- **{row[0]}** (")]
+    if notes:
+        lines[notes[0]] = note_line(row)
+    else:
+        prev = [i for i, ln in enumerate(lines)
+                if ln.startswith("- **(beyond the paper) the same threshold behaviour")]
+        head = lines.index("## Notes on each verdict")
+        lines.insert((prev[0] if prev else head + 1) + 1, note_line(row))
+    section = bodies_table_lines(bd)
+    start = next((i for i, ln in enumerate(lines) if ln == BODIES_SECTION), None)
+    if start is not None:
+        end = next((i for i, ln in enumerate(lines) if i > start and ln.startswith("## ")),
+                   len(lines))
         lines[start:end] = section
     else:
         end = next((i for i, ln in enumerate(lines) if ln == "## First onsets on the real spans"),
