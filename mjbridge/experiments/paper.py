@@ -782,8 +782,8 @@ def bodies(ctx: Context) -> dict:
     table on the Millennium deck (:func:`body_table`).
 
     MuJoCo runs cost ~50x the analytic engine's, so the bridge runs are shorter than fig2b's
-    (600 time units quick, 800 full) on a coarse grid (N = 50, 100, ..., 400): onsets are to the
-    grid spacing. On rigid
+    (600 time units quick, 800 full) at N = 100 and 400 only (the table's steady RMS is read at
+    400): an onset is only placed between the two. On rigid
     ground (200 time units, one biped) each model's step width, lateral sway and, for the pelvis,
     trunk angles are measured; on the bridge also the mean order parameter and the dominant
     frequency of X(t) (a swaying body forces the bridge at its stride frequency at every N).
@@ -794,7 +794,7 @@ def bodies(ctx: Context) -> dict:
 
     models = tuple(b for b in body_models.names() if "/" not in b)
     duration = 600.0 if ctx.quick else 800.0
-    ns = [50, *range(100, 401, 100)]
+    ns = [100, 400]
     base = _base(ctx, **{"run.engine": "mujoco"})
     h = base.run.timestep
     gaits = {}
@@ -852,15 +852,15 @@ BODY_DAMPING_HZ = (0.5, 0.8, 1.2)
 # Damping runs: the damping command's 1000 time units (the last STEADY_WINDOW measured); quick
 # 250 (a shorter transient, the same window).
 BODY_DAMPING_DURATION = (250.0, 1000.0)
-BODY_CRITICAL_DURATION = (300.0, 800.0)  # simulation method's runs [time units] (quick, full)
-BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bodies cost ~N^2)
-BODY_CRITICAL_RESOLUTION = (64, 8)  # simulation method's final bracket [walkers] (quick, full)
+BODY_CRITICAL_DURATION = (300.0, 400.0)  # simulation method's runs [time units] (quick, full)
+BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bodies cost more)
+BODY_CRITICAL_RESOLUTION = (64, 16)  # simulation method's final bracket [walkers] (quick, full)
 # Arup's ramp for the bodies' individual walkers on MuJoCo: (start, add, every [time units],
 # duration [time units]); seeds. A body's individual walkers cost about 35 ms per walker and
 # time unit here (legs, 20 walkers) and each walker's own gait shooting 3-8 s, so the full
-# ramp here is far shorter than Arup's (`arup`: 50 + 10 every 298 time units to 260): 4 walkers
-# and 4 more every 20 time units to 12, which measures the cost but stays below any onset.
-BODY_RAMP = ((2.0, 2.0, 5.0, 12.0), (4.0, 4.0, 20.0, 60.0))
+# ramp here is far shorter than Arup's (`arup`: 50 + 10 every 298 time units to 260): 2 walkers
+# and 2 more every 20 time units to 6, which measures the cost but stays below any onset.
+BODY_RAMP = ((2.0, 2.0, 5.0, 12.0), (2.0, 2.0, 20.0, 50.0))
 BODY_RAMP_SEEDS = ((1,), (1, 2))
 BODY_RMS_N = 400  # the steady RMS is read at this N of the bridge sweep
 # the walker model beside the bodies (analytic engine)
@@ -874,6 +874,16 @@ def _damping_row(r: dict, f_hz: float) -> dict:
             "error_ns_per_m": _si(r.get("damping_error"), "damping"),
             "fell": r.get("fell"), "error": r.get("error"),
             "damping": r.get("damping"), "damping_error": r.get("damping_error")}
+
+
+def _first_evaluation(c: dict | None) -> dict | None:
+    """The damping method's first measurement (at the deck frequency) as a damping point."""
+    evals = ((c or {}).get("details") or {}).get("evaluations") or []
+    if not evals:
+        return None
+    e = evals[0]
+    return {"damping": e["damping"], "added_mass": e["added_mass"], "damping_error": e["error"],
+            "fell": bool((e.get("details") or {}).get("fell", False))}
 
 
 def _critical_outcome(c: dict) -> dict:
@@ -941,14 +951,6 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                    "damping_method": methods[name], "critical": {}}
             for name, sc in scs.items()}
     # one sweep per kind of point, every row's points together (they run in parallel)
-    if "damping" in columns:
-        res = _sweep(ctx, "bodies-damping", damping_point, [
-            {"scenario": dscs[name].to_dict(), "frequency": freq(f),
-             "amplitude": DAMPING_AMPLITUDE, "method": methods[name]}
-            for name in everyone for f in freqs_hz])
-        for k, name in enumerate(everyone):
-            rows[name]["damping"] = [_damping_row(r, f) for r, f in zip(
-                res[k * len(freqs_hz):(k + 1) * len(freqs_hz)], freqs_hz, strict=True)]
     found = {}
     for column, label, point in (
             ("critical damping", "damping", lambda name: {
@@ -964,6 +966,20 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                 rows[name]["critical"][label] = _critical_outcome(c)
                 if c.get("n_crit") is not None:
                     found.setdefault(name, c["n_crit"])
+    if "damping" in columns:
+        # the damping method's first evaluation is the curve's point at the deck frequency (the
+        # same measurement: scenario, frequency, amplitude, method), so it is not run twice
+        first = {name: _first_evaluation(rows[name]["critical"].get("damping"))
+                 for name in everyone}
+        todo = [(name, f) for name in everyone for f in freqs_hz
+                if not (f == deck_hz and first[name] is not None)]
+        res = _sweep(ctx, "bodies-damping", damping_point, [
+            {"scenario": dscs[name].to_dict(), "frequency": freq(f),
+             "amplitude": DAMPING_AMPLITUDE, "method": methods[name]} for name, f in todo])
+        got = {key: r for key, r in zip(todo, res, strict=True)}
+        for name in everyone:
+            rows[name]["damping"] = [_damping_row(got.get((name, f)) or first[name], f)
+                                     for f in freqs_hz]
     if "critical simulation" in columns:
         sims = _sweep(ctx, "bodies-critical", critical_point, [
             {"scenario": scs[name].with_updates({"run.duration": BODY_CRITICAL_DURATION[q]} | (
