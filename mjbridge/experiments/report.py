@@ -251,6 +251,44 @@ def bodies_table_lines(bd: dict) -> list[str]:
     return lines + [""]
 
 
+def bodies_row(bd: dict) -> tuple:
+    """The report row of ``mjbridge reproduce bodies``' bridge sweep (gait, multipliers, onset
+    and RMS against N)."""
+    bh = bd["headline"]
+    ns = bd["N"]
+
+    def first_fall(b):
+        falls = [n for n, f in zip(ns, bd["models"][b]["fallen"], strict=True) if f]
+        return f", a biped falls from N = {falls[0]}" if falls else ""
+
+    def sway(v):
+        if not v.get("ground_sway"):
+            return ""
+        return (f", on rigid ground step width {_f(v['ground_step_width']['mean'], 3)} and "
+                f"sway {_f(v['ground_sway'], 3)} l0, trunk within "
+                f"{_f(v.get('trunk_angle_max'), 2)} rad")
+
+    desc = "; ".join(
+        f"{b}: V_mid {_f(v['midstance_speed'], 4)}, push-off {_f(v['push_off'], 3)}, ground "
+        f"max abs mu {_f(v['ground_max_abs'], 3)}{sway(v)}, bridge in motion from "
+        f"N = {v['onset_N']}, periodic from {v['periodic_from_N']}, RMS at N = {ns[0]} / "
+        f"{ns[-1]} {_f(bd['models'][b]['rms'][0], 3)} / {_f(bd['models'][b]['rms'][-1], 3)}"
+        f"{first_fall(b)}" for b, v in bh.items())
+    planar = [b for b in bh if b != "point-mass" and not bh[b].get("ground_sway")]
+    swaying = [b for b in bh if bh[b].get("ground_sway")]
+    ok = not swaying and all(
+        bh[b]["onset_N"] is not None and bh[b]["onset_N"] > ns[0]
+        and not any(bd["models"][b]["fallen"]) for b in planar)
+    return ("(beyond the paper) the same threshold behaviour with richer bodies (MuJoCo)",
+            "-", desc + f" (P = {bd['groups']}, {_f(bd['duration'])} time units)",
+            "`mjbridge reproduce bodies`", "bodies.png", REPRODUCED if ok else PARTLY,
+            "Rule: every richer body model stays at rest below some N, shakes the bridge above "
+            "it and never falls. A swaying body (hip width) forces the bridge at its stride "
+            "frequency at every N, so it has no rest regime by construction: the row is then "
+            "partly reproduced and its numbers say what the sway changes. Onsets are to the "
+            f"grid of this shorter, coarser sweep (N = {', '.join(str(n) for n in ns)}).")
+
+
 def bodies_table_row(bd: dict) -> tuple:
     """The report row of the bodies' comparison table; its verdict: reproduced when every body
     that walks without a fall has its N_crit by damping and by simulation agree within their
@@ -459,39 +497,7 @@ def build(folder: str | Path, figure_dir: str | None = None) -> str:
         "Rule: within 20 % of the crowd simulations' onset.")
     if (folder / "bodies.json").is_file():
         bd = _load(folder, "bodies")
-        bh = bd["headline"]
-        ns = bd["N"]
-
-        def first_fall(b):
-            falls = [n for n, f in zip(ns, bd["models"][b]["fallen"], strict=True) if f]
-            return f", a biped falls from N = {falls[0]}" if falls else ""
-
-        def sway(v):
-            if not v.get("ground_sway"):
-                return ""
-            return (f", on rigid ground step width {_f(v['ground_step_width']['mean'], 3)} and "
-                    f"sway {_f(v['ground_sway'], 3)} l0, trunk within "
-                    f"{_f(v.get('trunk_angle_max'), 2)} rad")
-
-        desc = "; ".join(
-            f"{b}: V_mid {_f(v['midstance_speed'], 4)}, push-off {_f(v['push_off'], 3)}, ground "
-            f"max abs mu {_f(v['ground_max_abs'], 3)}{sway(v)}, bridge in motion from "
-            f"N = {v['onset_N']}, periodic from {v['periodic_from_N']}, RMS at N = {ns[0]} / "
-            f"{ns[-1]} {_f(bd['models'][b]['rms'][0], 3)} / {_f(bd['models'][b]['rms'][-1], 3)}"
-            f"{first_fall(b)}" for b, v in bh.items())
-        planar = [b for b in bh if b != "point-mass" and not bh[b].get("ground_sway")]
-        swaying = [b for b in bh if bh[b].get("ground_sway")]
-        ok = not swaying and all(
-            bh[b]["onset_N"] is not None and bh[b]["onset_N"] > ns[0]
-            and not any(bd["models"][b]["fallen"]) for b in planar)
-        row("(beyond the paper) the same threshold behaviour with richer bodies (MuJoCo)",
-            "-", desc + f" (P = {bd['groups']}, {_f(bd['duration'])} time units)",
-            "`mjbridge reproduce bodies`", "bodies.png", REPRODUCED if ok else PARTLY,
-            "Rule: every richer body model stays at rest below some N, shakes the bridge above "
-            "it and never falls. A swaying body (hip width) forces the bridge at its stride "
-            "frequency at every N, so it has no rest regime by construction: the row is then "
-            "partly reproduced and its numbers say what the sway changes. Onsets are to the "
-            "grid spacing of this shorter, coarser sweep.")
+        row(*bodies_row(bd))
         if "comparison" in bd:
             row(*bodies_table_row(bd))
     if (folder / "arup.json").is_file():
@@ -984,26 +990,26 @@ def update_bodies(folder: str | Path, path: str | Path) -> Path:
     bd = _load(folder, "bodies")
     if "comparison" not in bd:
         raise ValueError(f"{folder / 'bodies.json'}: no comparison table")
-    row = bodies_table_row(bd)
-    at = [i for i, ln in enumerate(lines) if ln.startswith(f"| {row[0]} |")]
     figs = "docs/reproduction"
-    old = [i for i, ln in enumerate(lines) if "| `mjbridge reproduce bodies` |" in ln]
-    if old:
-        figs = lines[old[0]].split("](")[1].rsplit("/", 1)[0]
-    if len(at) == 1:
-        lines[at[0]] = table_line(row, figs)
-    else:
-        table = [i for i, ln in enumerate(lines) if ln.startswith("| ")]
-        where = (old[-1] if old else table[-1]) + 1
-        lines.insert(where, table_line(row, figs))
-    notes = [i for i, ln in enumerate(lines) if ln.startswith(f"- **{row[0]}** (")]
-    if notes:
-        lines[notes[0]] = note_line(row)
-    else:
-        prev = [i for i, ln in enumerate(lines)
-                if ln.startswith("- **(beyond the paper) the same threshold behaviour")]
-        head = lines.index("## Notes on each verdict")
-        lines.insert((prev[0] if prev else head + 1) + 1, note_line(row))
+    mine = [i for i, ln in enumerate(lines) if "| `mjbridge reproduce bodies` |" in ln]
+    if mine:
+        figs = lines[mine[0]].split("](")[1].rsplit("/", 1)[0]
+    for row in (bodies_row(bd), bodies_table_row(bd)):
+        at = [i for i, ln in enumerate(lines) if ln.startswith(f"| {row[0]} |")]
+        if len(at) == 1:
+            lines[at[0]] = table_line(row, figs)
+        else:
+            mine = [i for i, ln in enumerate(lines) if "| `mjbridge reproduce bodies` |" in ln]
+            table = [i for i, ln in enumerate(lines) if ln.startswith("| ")]
+            lines.insert((mine[-1] if mine else table[-1]) + 1, table_line(row, figs))
+        notes = [i for i, ln in enumerate(lines) if ln.startswith(f"- **{row[0]}** (")]
+        if notes:
+            lines[notes[0]] = note_line(row)
+        else:
+            prev = [i for i, ln in enumerate(lines)
+                    if ln.startswith("- **(beyond the paper) the same threshold behaviour")]
+            head = lines.index("## Notes on each verdict")
+            lines.insert((prev[0] if prev else head + 1) + 1, note_line(row))
     section = bodies_table_lines(bd)
     start = next((i for i, ln in enumerate(lines) if ln == BODIES_SECTION), None)
     if start is not None:
