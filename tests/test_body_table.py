@@ -21,12 +21,19 @@ its quick setting must show.
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
 
 from mjbridge.analysis import critical as cr
 from mjbridge.experiments.paper import BODY_COLUMNS, Context, body_table
+from mjbridge.experiments.report import (
+    BODIES_SECTION,
+    bodies_table_lines,
+    bodies_table_row,
+    update_bodies,
+)
 from mjbridge.mujoco import bodies
 
 QUICK = Context(quick=True)
@@ -93,38 +100,59 @@ def _row(body, c, fell=False, crit=None):
                      "falls_by_seed": [0, 3 if fell else 0]}}
 
 
+def _table(err):
+    walks = {"damping": {"n_crit": 150.0, "error": err, "method": "damping"},
+             "simulation": {"n_crit": 157.0, "error": err - 2 if err > 2 else err,
+                            "method": "simulation"}}
+    falls = {"damping": {"n_crit": None, "error": None, "method": "damping", "fell": True},
+             "floquet (in-step)": {"n_crit": 1.0, "error": 1.0, "method": "floquet"},
+             "simulation": {"n_crit": 4.0, "error": 0.0, "method": "simulation",
+                            "fell": True, "falls_at_N": [4]}}
+    rows = {"point-mass": _row("point-mass", -62.0, crit=walks),
+            "jointed": _row("jointed", None, fell=True, crit=falls)}
+    fixed = {"deck": {"mass_kg": 113000.0, "frequency_hz": 1.0297018, "damping_ratio": 0.0075},
+             "frequencies_hz": [1.029702], "damping_amplitude_m": 0.0025,
+             "damping_duration": 1000.0, "critical_duration": 800.0, "critical_groups": 4,
+             "critical_resolution": 8, "rms_N": 400, "seed": 0, "walker": "hof",
+             "ramp": {"start": 4, "add": 4, "every": 20, "duration": 60, "seeds": [1, 2]},
+             "cost": "wall seconds"}
+    anchors = {"arup_stable_N": 156, "arup_onset_N": 166, "arup_source": "Dallard",
+               "damping_ns_per_m": -300.0, "damping_source": "Dallard",
+               "damping_range_hz": [0.5, 1.0]}
+    return {"comparison": {"fixed": fixed, "anchors": anchors, "rows": rows,
+                           "point_mass_analytic": None}, "groups": 4, "duration": 800.0}
+
+
 def test_report_shows_falls_as_outcomes_and_checks_the_walking_bodies():
     """A body that falls has its falls in its cells and takes no part in the verdict; a walking
     body's N_crit by damping and by simulation must agree within their errors (150 +- 10 and
     157 +- 8 do, 150 +- 1 and 157 +- 1 do not)."""
-    from mjbridge.experiments.report import bodies_table_lines, bodies_table_row
-
-    def table(err):
-        walks = {"damping": {"n_crit": 150.0, "error": err, "method": "damping"},
-                 "simulation": {"n_crit": 157.0, "error": err - 2 if err > 2 else err,
-                                "method": "simulation"}}
-        falls = {"damping": {"n_crit": None, "error": None, "method": "damping", "fell": True},
-                 "floquet (in-step)": {"n_crit": 1.0, "error": 1.0, "method": "floquet"},
-                 "simulation": {"n_crit": 4.0, "error": 0.0, "method": "simulation",
-                                "fell": True, "falls_at_N": [4]}}
-        rows = {"point-mass": _row("point-mass", -62.0, crit=walks),
-                "jointed": _row("jointed", None, fell=True, crit=falls)}
-        fixed = {"deck": {"mass_kg": 113000.0, "frequency_hz": 1.0297018, "damping_ratio": 0.0075},
-                 "frequencies_hz": [1.029702], "damping_amplitude_m": 0.0025,
-                 "damping_duration": 1000.0, "critical_duration": 800.0, "critical_groups": 4,
-                 "critical_resolution": 8, "rms_N": 400, "seed": 0, "walker": "hof",
-                 "ramp": {"start": 4, "add": 4, "every": 20, "duration": 60, "seeds": [1, 2]},
-                 "cost": "wall seconds"}
-        anchors = {"arup_stable_N": 156, "arup_onset_N": 166, "arup_source": "Dallard",
-                   "damping_ns_per_m": -300.0, "damping_source": "Dallard",
-                   "damping_range_hz": [0.5, 1.0]}
-        return {"comparison": {"fixed": fixed, "anchors": anchors, "rows": rows,
-                               "point_mass_analytic": None}, "groups": 4, "duration": 800.0}
-
-    lines = bodies_table_lines(table(10.0))
+    lines = bodies_table_lines(_table(10.0))
     jointed = next(ln for ln in lines if ln.startswith("| `jointed`"))
     assert "falls (no damping measured)" in jointed and "falls at N = 4" in jointed
     assert "(a biped fell)" in jointed and "falls by seed [0, 3]" in jointed
     assert jointed.split(" | ")[2] == "falls"
-    assert bodies_table_row(table(10.0))[5] == "reproduced"
-    assert bodies_table_row(table(1.0))[5] == "partly"
+    assert bodies_table_row(_table(10.0))[5] == "reproduced"
+    assert bodies_table_row(_table(1.0))[5] == "partly"
+
+
+def test_reproduce_bodies_report_updates_its_rows_and_section_in_place(tmp_path):
+    """The bodies' rows, notes and section are replaced (added the first time); every other line
+    of the report stays as it was."""
+    bd = _table(10.0)
+    bd.update({"N": [100, 400], "headline": {}, "models": {}})
+    (tmp_path / "bodies.json").write_text(json.dumps(bd))
+    report = tmp_path / "R.md"
+    keep = ["# R", "", "| claim | paper | mjbridge | command | figure | verdict |",
+            "|---|---|---|---|---|---|", "| other | 1 | 1 | `x` | [a.png](d/a.png) | **partly** |",
+            "", "## Notes on each verdict", "", "- **other** (partly): kept", "",
+            "## First onsets on the real spans", "", "kept too"]
+    report.write_text("\n".join(keep))
+    update_bodies(tmp_path, report)
+    once = report.read_text().split("\n")
+    assert [ln for ln in once if ln and ln in keep] == [ln for ln in keep if ln]
+    assert once.index(BODIES_SECTION) < once.index("## First onsets on the real spans")
+    rows = [ln for ln in once if "| `mjbridge reproduce bodies` |" in ln]
+    assert len(rows) == 2 and all("](d/" not in r for r in rows)
+    update_bodies(tmp_path, report)  # a second time: replaced, not added again
+    assert report.read_text().split("\n") == once
