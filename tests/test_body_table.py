@@ -156,3 +156,34 @@ def test_reproduce_bodies_report_updates_its_rows_and_section_in_place(tmp_path)
     assert len(rows) == 2 and all("](d/" not in r for r in rows)
     update_bodies(tmp_path, report)  # a second time: replaced, not added again
     assert report.read_text().split("\n") == once
+
+
+@pytest.mark.slow
+def test_every_method_runs_for_every_body():
+    """Every column of the quick table for every registered body and hof: each N_crit method
+    gives a number or an outcome (a fall, none), never a refusal, and a fall is a bool."""
+    names = (*[b for b in bodies.names() if "/" not in b], "hof")
+    t = body_table(QUICK, names)
+    assert list(t["rows"]) == list(names)
+    for name, row in t["rows"].items():
+        assert set(row["critical"]) == {"damping", "floquet (in-step)", "simulation"}
+        for c in row["critical"].values():
+            assert not isinstance(c.get("error"), str), (name, c)
+            assert isinstance(c["fell"], bool)
+        assert isinstance(row["damping"][0]["fell"], bool)
+        assert len(row["ramp"]["onset_N_by_seed"]) == len(t["fixed"]["ramp"]["seeds"])
+
+
+@pytest.mark.slow
+def test_massless_pelvis_critical_crowds_are_the_point_masss():
+    """The massless pelvis is the point mass to round-off, so its in-step Floquet threshold (an
+    integer: the first n with a multiplier above 1 + 1e-6) is the point mass's; its N_crit by
+    damping is B / -c with a c within FORCE_LAW_ROUTE of the point mass's (the two damping
+    routes, module docstring), so the two N agree within that relative tolerance (to first
+    order)."""
+    name = bodies.get("pelvis").massless().name
+    t = body_table(QUICK, ("point-mass", name), columns=("critical damping", "critical floquet"))
+    pm, ml = t["rows"]["point-mass"]["critical"], t["rows"][name]["critical"]
+    assert ml["floquet (in-step)"]["n_crit"] == pm["floquet (in-step)"]["n_crit"]
+    a, b = pm["damping"]["details"]["n_uncorrected"], ml["damping"]["details"]["n_uncorrected"]
+    assert abs(a - b) < FORCE_LAW_ROUTE * a
