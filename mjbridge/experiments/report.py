@@ -126,7 +126,7 @@ BODY_TABLE_CLAIM = ("(beyond the paper) richer bodies on the Millennium deck: da
 
 def _crit_cell(c: dict | None) -> str:
     """One N_crit cell: the number and its error, or the outcome (a fall, none, not resolved,
-    or the method's refusal)."""
+    or the message the method stopped with)."""
     if c is None:
         return "-"
     if c.get("n_crit") is not None:
@@ -141,8 +141,8 @@ def _crit_cell(c: dict | None) -> str:
     det = c.get("details") or {}
     if det.get("noise_driven"):
         return "not resolved (the walkers' own forcing hides the growth)"
-    if isinstance(c.get("error"), str):
-        return f"refused: {c['error']}"
+    if isinstance(c.get("error"), str):  # the method stopped with this message
+        return f"no result: {c['error']}"
     return "none (the walkers damp the deck)" if c.get("method") == "damping" else "none"
 
 
