@@ -48,9 +48,9 @@ def _base(ctx: Context, **updates) -> Scenario:
     return preset(ctx.preset).with_updates(updates)
 
 
-def _sweep(ctx: Context, name: str, worker, points):
+def _sweep(ctx: Context, name: str, worker, points, on_error: str = "raise"):
     return run_sweep(name, worker, points, jobs=ctx.jobs, cache_dir=ctx.cache_dir,
-                     progress=ctx.progress)
+                     progress=ctx.progress, on_error=on_error)
 
 
 def _pt(scenario: Scenario, **extra) -> dict:
@@ -997,12 +997,17 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                 .with_updates({"walkers.ramp": [start, add, every],
                                "run.duration": ramp_duration, "crowd.seed": s}),
                 series=["envelope", "crowd_size"], series_step=1.0)
-            for name in everyone for s in seeds])
+            for name in everyone for s in seeds], on_error="record")
         for k, name in enumerate(everyone):
-            ramp = ramps[k * len(seeds):(k + 1) * len(seeds)]
+            # a run the engine stopped (its error is in the sweep's record) is an outcome here
+            stopped = [s for s, r in zip(seeds, ramps[k * len(seeds):(k + 1) * len(seeds)],
+                                         strict=True) if r is None]
+            ramp = [r for r in ramps[k * len(seeds):(k + 1) * len(seeds)] if r is not None]
             walker_time = [_walker_time(r["series"]) for r in ramp]
             cost = [r["wall_seconds"] / w for r, w in zip(ramp, walker_time, strict=True) if w]
-            rows[name]["ramp"] = {**_onsets(ramp), "seeds": list(seeds),
+            rows[name]["ramp"] = {**_onsets(ramp), "seeds": [s for s in seeds
+                                                             if s not in stopped],
+                                  "engine_stopped_seeds": stopped,
                                   "pedestrians_final": [r["pedestrians_final"] for r in ramp],
                                   "end_time": [r["end_time"] for r in ramp],
                                   "wall_seconds": [r["wall_seconds"] for r in ramp],

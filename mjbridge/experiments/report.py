@@ -167,12 +167,15 @@ def _ramp_cell(r: dict | None, fixed: dict) -> str:
         return "-"
     onsets = ", ".join(_f(n) if n is not None else "none" for n in r["onset_N_by_seed"])
     reach = max(r["pedestrians_final"]) if r["pedestrians_final"] else None
-    text = f"{onsets} (seeds {', '.join(str(s) for s in r['seeds'])}"
-    if all(n is None for n in r["onset_N_by_seed"]):
+    text = f"{onsets or '-'} (seeds {', '.join(str(s) for s in r['seeds'])}"
+    if r["seeds"] and all(n is None for n in r["onset_N_by_seed"]):
         text += f"; the ramp reached N = {_f(reach)} by t = {_f(max(r['end_time']), 4)}"
     text += ")"
     if any(r["falls_by_seed"]):
         text += f", falls by seed {r['falls_by_seed']}"
+    if r.get("engine_stopped_seeds"):
+        text += (f"; the engine stopped the run of seed "
+                 f"{', '.join(str(s) for s in r['engine_stopped_seeds'])} (its error record)")
     return text
 
 
