@@ -88,19 +88,19 @@ def test_unknown_column_is_refused():
     assert "ramp" in BODY_COLUMNS
 
 
-def _row(body, c, fell=False, crit=None):
+def _row(body, c, fell=False, crit=None, onsets=(None, None)):
     point = {"frequency_hz": 1.029702, "damping_ns_per_m": None if fell else c,
              "added_mass_kg": None if fell else 40.0, "error_ns_per_m": None if fell else 1.0,
              "fell": fell, "error": None}
     return {"engine": "mujoco", "walker": "biped", "body": body, "damping_method": "simulation",
             "damping": [point], "critical": crit, "rms_N": 400, "rms_m": 0.05, "rms_fell": fell,
             "cost_groups_s": 0.002, "cost_individual_s": None,
-            "ramp": {"onset_N_by_seed": [None, None], "seeds": [1, 2],
+            "ramp": {"onset_N_by_seed": list(onsets), "seeds": [1, 2],
                      "pedestrians_final": [12.0, 12.0], "end_time": [60.0, 31.5],
                      "falls_by_seed": [0, 3 if fell else 0]}}
 
 
-def _table(err):
+def _table(err, onsets=(160.0, 168.0)):
     walks = {"damping": {"n_crit": 150.0, "error": err, "method": "damping"},
              "simulation": {"n_crit": 157.0, "error": err - 2 if err > 2 else err,
                             "method": "simulation"}}
@@ -108,7 +108,7 @@ def _table(err):
              "floquet (in-step)": {"n_crit": 1.0, "error": 1.0, "method": "floquet"},
              "simulation": {"n_crit": 4.0, "error": 0.0, "method": "simulation",
                             "fell": True, "falls_at_N": [4]}}
-    rows = {"point-mass": _row("point-mass", -62.0, crit=walks),
+    rows = {"point-mass": _row("point-mass", -62.0, crit=walks, onsets=onsets),
             "jointed": _row("jointed", None, fell=True, crit=falls)}
     fixed = {"deck": {"mass_kg": 113000.0, "frequency_hz": 1.0297018, "damping_ratio": 0.0075},
              "frequencies_hz": [1.029702], "damping_amplitude_m": 0.0025,
@@ -126,7 +126,8 @@ def _table(err):
 def test_report_shows_falls_as_outcomes_and_checks_the_walking_bodies():
     """A body that falls has its falls in its cells and takes no part in the verdict; a walking
     body's N_crit by damping and by simulation must agree within their errors (150 +- 10 and
-    157 +- 8 do, 150 +- 1 and 157 +- 1 do not)."""
+    157 +- 8 do, 150 +- 1 and 157 +- 1 do not) and its ramp must find an onset on every
+    seed."""
     lines = bodies_table_lines(_table(10.0))
     jointed = next(ln for ln in lines if ln.startswith("| `jointed`"))
     assert "falls (no damping measured)" in jointed and "falls at N = 4" in jointed
@@ -134,6 +135,7 @@ def test_report_shows_falls_as_outcomes_and_checks_the_walking_bodies():
     assert jointed.split(" | ")[2] == "falls"
     assert bodies_table_row(_table(10.0))[5] == "reproduced"
     assert bodies_table_row(_table(1.0))[5] == "partly"
+    assert bodies_table_row(_table(10.0, onsets=(160.0, None)))[5] == "partly"
 
 
 def test_reproduce_bodies_report_updates_its_rows_and_section_in_place(tmp_path):

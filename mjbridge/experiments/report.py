@@ -295,7 +295,8 @@ def bodies_row(bd: dict) -> tuple:
 def bodies_table_row(bd: dict) -> tuple:
     """The report row of the bodies' comparison table; its verdict: reproduced when every body
     that walks without a fall has its N_crit by damping and by simulation agree within their
-    stated errors (the linear prediction and the coupled runs), else partly."""
+    stated errors (the linear prediction and the coupled runs) and its ramp found an onset on
+    every seed (so that it can be set beside Arup's), else partly."""
     t = bd["comparison"]
     f_deck = t["fixed"]["deck"]["frequency_hz"]
     parts, agree = [], True
@@ -312,14 +313,17 @@ def bodies_table_row(bd: dict) -> tuple:
             else:
                 agree &= abs(a["n_crit"] - b["n_crit"]) <= (a.get("error") or 0.0) + (
                     b.get("error") or 0.0)
+            onsets = (row.get("ramp") or {}).get("onset_N_by_seed") or [None]
+            agree &= all(n is not None for n in onsets)
     an = t["anchors"]
     return (BODY_TABLE_CLAIM, f"Arup: stable at {an['arup_stable_N']}, sudden motion at "
             f"{an['arup_onset_N']}; about {_f(an['damping_ns_per_m'])} N s/m per walker",
             "; ".join(parts) + f" (table: {BODIES_SECTION[3:]})", "`mjbridge reproduce bodies`",
             "bodies_damping.png", REPRODUCED if agree else PARTLY,
             "Rule: reproduced when every body that walks without a fall has its N_crit by "
-            "damping and by simulation agree within their stated errors; a body that falls "
-            "shows its falls as outcomes. The section below gives every column.")
+            "damping and by simulation agree within their stated errors and its ramp found an "
+            "onset on every seed; a body that falls shows its falls as outcomes. The section "
+            "below gives every column.")
 
 
 def build(folder: str | Path, figure_dir: str | None = None) -> str:
