@@ -182,6 +182,33 @@ class Recorder:
         self.joint_pos = np.zeros((n, p, len(names[0])))
         self.joint_vel = np.zeros((n, p, len(names[1])))
 
+    _SAMPLED = ("t", "y", "foot", "plan", "armed")
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """What is recorded so far, as a checkpoint's ``rec_*`` arrays."""
+        k, n = int(self.ctr[CT_SAMPLE]), int(self.ctr[CT_STEPS])
+        out = {f"rec_{a}": getattr(self, a)[:k] for a in self._SAMPLED}
+        if self.joint_pos is not None:
+            out["rec_joint_pos"], out["rec_joint_vel"] = self.joint_pos[:k], self.joint_vel[:k]
+        out["rec_steps"] = self.steps[:n]
+        out["rec_ctr"] = self.ctr
+        return out
+
+    def restore(self, loaded) -> None:
+        """Put :meth:`checkpoint`'s arrays back, each checked against this recorder's."""
+        ctr = loaded.array("rec_ctr", self.ctr.shape, self.ctr.dtype)
+        k, n = int(ctr[CT_SAMPLE]), int(ctr[CT_STEPS])
+        if not (0 <= k <= self.t.shape[0] and 0 <= n):
+            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (counters {k}, {n})")
+        names = self._SAMPLED + (() if self.joint_pos is None else ("joint_pos", "joint_vel"))
+        for a in names:
+            cur = getattr(self, a)
+            cur[:k] = loaded.array(f"rec_{a}", (k, *cur.shape[1:]), cur.dtype)
+        while self.steps.shape[0] < n:
+            self.grow_steps()
+        self.steps[:n] = loaded.array("rec_steps", (n, NFOOT))
+        self.ctr[:] = ctr
+
     @classmethod
     def minimal(cls, p: int, steps: int = 64) -> Recorder:
         """A recorder that keeps one sample and a short footstep log (for Poincare maps)."""
@@ -319,16 +346,12 @@ class StateRun(EngineRun):
         return self._state
 
     _STATE = ("y", "foot", "plan", "armed", "t_hs", "extra_work")
-    _REC = ("t", "y", "foot", "plan", "armed")
 
     def checkpoint(self) -> dict[str, np.ndarray]:
         """The run's arrays at a pause point: the state and what is recorded so far."""
-        st, rec = self._state, self.rec
-        k, n = int(rec.ctr[CT_SAMPLE]), int(rec.ctr[CT_STEPS])
+        st = self._state
         out = {f"state_{a}": getattr(st, a) for a in self._STATE}
-        out.update({f"rec_{a}": getattr(rec, a)[:k] for a in self._REC})
-        out["rec_steps"] = rec.steps[:n]
-        out["rec_ctr"] = rec.ctr
+        out.update(self.rec.checkpoint())
         out["state_t"] = np.array(st.t)
         out["grid"] = self.grid
         return out
@@ -336,21 +359,11 @@ class StateRun(EngineRun):
     def restore(self, loaded) -> None:
         """Continue from a checkpoint (:meth:`checkpoint`, read by
         :func:`mjbridge.checkpoint.load`), every array checked against this run's."""
-        st, rec = self._state, self.rec
+        st = self._state
         for a in self._STATE:
             cur = getattr(st, a)
             cur[...] = loaded.array(f"state_{a}", cur.shape, cur.dtype)
-        ctr = loaded.array("rec_ctr", rec.ctr.shape, rec.ctr.dtype)
-        k, n = int(ctr[CT_SAMPLE]), int(ctr[CT_STEPS])
-        if not (0 <= k <= rec.t.shape[0] and 0 <= n):
-            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (counters {k}, {n})")
-        for a in self._REC:
-            cur = getattr(rec, a)
-            cur[:k] = loaded.array(f"rec_{a}", (k, *cur.shape[1:]), cur.dtype)
-        while rec.steps.shape[0] < n:
-            rec.grow_steps()
-        rec.steps[:n] = loaded.array("rec_steps", (n, NFOOT))
-        rec.ctr[:] = ctr
+        self.rec.restore(loaded)
         st.t = float(loaded.array("state_t", ()))
         self.grid[:] = loaded.array("grid", (1,))
         if abs(st.t - loaded.t) > 0.0:
@@ -420,6 +433,11 @@ class Engine(ABC):
         sample of ``result`` (the force law at the saved states; nothing is integrated)."""
         raise MjbridgeError(f"the {self.name} engine does not evaluate the biped's laws outside "
                             "a run (the analytic engine does)")
+
+    def checkpoint_refusal(self, scenario: Scenario) -> str | None:
+        """Why this engine's run of ``scenario``'s crowd cannot checkpoint (words for
+        :func:`mjbridge.checkpoint.unsupported`), or None where it can."""
+        return None
 
     @abstractmethod
     def start(self, scenario: Scenario, model: CrowdModel | None = None,

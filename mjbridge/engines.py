@@ -50,9 +50,20 @@ def check_checkpoints(scenario: Scenario) -> str:
         CheckpointError: the run takes a path that cannot save and resume its state.
     """
     run = scenario.run
+    if run.engine == "mujoco":
+        if scenario.walker.model != "biped":
+            raise unsupported(f"the {scenario.walker.model} walker model on the mujoco engine "
+                              "(its P-group bipeds checkpoint)")
+        if scenario.walkers.enabled:
+            raise unsupported("individual walkers on the mujoco engine (each arrival, departure "
+                              "and fall rebuilds the crowd; its P-group bipeds checkpoint)")
+        refusal = get_engine(run.engine).checkpoint_refusal(scenario)
+        if refusal is not None:
+            raise unsupported(refusal)
+        return "mujoco-crowd"
     if run.engine not in ("analytic", "accurate"):
-        raise unsupported(f"the {run.engine} engine (the analytic and accurate engines' runs "
-                          "checkpoint)")
+        raise unsupported(f"the {run.engine} engine (the analytic, accurate and mujoco engines' "
+                          "runs checkpoint)")
     if scenario.walker.model != "biped":  # the lateral models' deck integrator
         return "analytic-deck"
     if scenario.walkers.enabled:

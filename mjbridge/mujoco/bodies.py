@@ -255,6 +255,18 @@ def get(name: str) -> BodyModel:
         raise MjbridgeError(f"unknown body model {name!r}; have {', '.join(_REGISTRY)}") from None
 
 
+def checkpointed(runtime: type[BodyRuntime]) -> tuple[str, ...] | None:
+    """The attributes of a body runtime that carry its state from one step of a run to the next
+    (arrays written in place, or scalars), which a checkpoint saves besides MuJoCo's state and
+    model arrays (:meth:`mjbridge.mujoco.engine.Crowd.checkpoint`): none for
+    :class:`BodyRuntime` itself (the point mass); for a subclass the names it declares in its
+    own ``CHECKPOINTED``, or None where it declares none (its runs cannot checkpoint: an
+    inherited list would miss the state it adds)."""
+    if runtime is BodyRuntime:
+        return ()
+    return vars(runtime).get("CHECKPOINTED")
+
+
 def is_default(hook, name: str) -> bool:
     """True if the bound ``hook`` is :class:`BodyRuntime`'s own no-op ``name`` (not overridden),
     so the engine may skip calling it."""

@@ -79,6 +79,9 @@ def _deck_body(m: mujoco.MjModel) -> int:
 class LegsRuntime(BodyRuntime):
     """Hooks of the ``legs`` model (see the module docstring)."""
 
+    # its state between steps (checkpoints; the servo gains it switches are model arrays)
+    CHECKPOINTED = ("stance", "lift_foot", "t_plan", "was_armed", "landing_error")
+
     @classmethod
     def add_to_spec(cls, spec, pre, mass, solref, solimp):
         for k, leg in enumerate(LEGS):

@@ -181,6 +181,8 @@ class PelvisRuntime(BodyRuntime):
 
     internal_names = ("trunk_rx", "trunk_ry", "trunk_rz", "trunk_wx", "trunk_wy", "trunk_wz")
     internal_mirror = (1.0, -1.0, -1.0, 1.0, -1.0, -1.0)
+    # its state between steps (checkpoints; the hip sites it moves are model arrays)
+    CHECKPOINTED = ("reaction", "side_", "_on_modes", "angle_max", "_sq", "_n")
 
     def __init__(self, crowd):
         super().__init__(crowd)

@@ -89,6 +89,7 @@ the leg runs from its foot site to its hip site.
 from __future__ import annotations
 
 import math
+import time
 from functools import lru_cache
 
 import mujoco
@@ -131,6 +132,15 @@ from mjbridge.result import Fall, Result
 from mjbridge.surfaces import span as span_surface
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+# A checkpoint's MuJoCo state: everything mj_step integrates from (the physics, controls,
+# applied forces, equality switches, the solver's warm start, plugin and history state).
+INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
+# The model arrays the engine and the body models write during a run (feet, leg targets, hip
+# sites, a span's tie coefficients, servo gains); a checkpoint keeps them with the data.
+_MODEL_ARRAYS = ("site_pos", "eq_data", "wrap_prm", "actuator_gainprm", "actuator_biasprm")
+# A paused run (Runner.advance(pause=True)) returns at the first sample after this much wall
+# time [s], so that signals and checkpoints are seen within about that.
+PAUSE_S = 0.05
 
 # Each guard kind's event kind (core.EV_*: lower wins a tie); the kinds are core.GK_*, their
 # directions and the crossing rule the kernels' (kn.DIRECTION, kn.crossed).
@@ -335,6 +345,68 @@ class Crowd:
         self.body_runtime.before_step()  # controls for the state resumed (as load does)
         self.compensate(fresh=True)
         mujoco.mj_forward(m, d)
+
+    _OWN = ("foot", "armed", "extra_work")
+    _SCANNED = ("biped", "fp", "gv", "legc", "leg_c0", "deck_coef", "deck", "com", "comv",
+                "hipv", "cacc", "kinds")
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The crowd's whole state at a pause point (:meth:`Runner.advance`): MuJoCo's
+        integration state, the model arrays a run writes, the controller's and the scanner's
+        tables and the body runtime's own state (:func:`.bodies.checkpointed`)."""
+        m, d = self.m, self.d
+        state = np.empty(mujoco.mj_stateSize(m, INTEGRATION))
+        mujoco.mj_getState(m, d, state, INTEGRATION)
+        out = {"mj_state": state, "mj_timestep": np.array(float(m.opt.timestep)),
+               "counts": np.array([self.counts[k] for k in sorted(self.counts)],
+                                  dtype=np.int64)}
+        out.update({f"mj_{a}": getattr(m, a) for a in _MODEL_ARRAYS})
+        out.update({f"crowd_{a}": getattr(self, a) for a in self._OWN})
+        out.update({f"scan_{a}": getattr(self.scan, a) for a in self._SCANNED})
+        if self.deck is not None:
+            out["deck_coef"] = self.deck.coef
+        rt = self.body_runtime
+        names = _bodies.checkpointed(type(rt))
+        if names is None:
+            raise MjbridgeError(f"the {self.scenario.run.body} body model's state cannot be "
+                                "checkpointed")
+        out.update({f"body_{a}": np.asarray(getattr(rt, a)) for a in names})
+        return out
+
+    def restore(self, loaded) -> None:
+        """Continue from :meth:`checkpoint`'s arrays (read by :func:`mjbridge.checkpoint.load`,
+        each checked against this crowd's), after which the data is as it was at the pause
+        point: the sample's body state is computed again (:meth:`body_state`), as the paused
+        run had computed it last, so that the next step starts from the same data."""
+        m, d = self.m, self.d
+        for a in _MODEL_ARRAYS:
+            cur = getattr(m, a)
+            cur[...] = loaded.array(f"mj_{a}", cur.shape, cur.dtype)
+        m.opt.timestep = float(loaded.array("mj_timestep", ()))
+        state = loaded.array("mj_state", (mujoco.mj_stateSize(m, INTEGRATION),),
+                             infinite=True)
+        mujoco.mj_setState(m, d, state, INTEGRATION)
+        counts = loaded.array("counts", (len(self.counts),), np.int64)
+        for k, v in zip(sorted(self.counts), counts.tolist(), strict=True):
+            self.counts[k] = v
+        for owner, prefix, names in ((self, "crowd", self._OWN),
+                                     (self.scan, "scan", self._SCANNED)):
+            for a in names:
+                cur = getattr(owner, a)
+                cur[...] = loaded.array(f"{prefix}_{a}", cur.shape, cur.dtype, infinite=True)
+        if self.deck is not None:
+            self.deck.coef[...] = loaded.array("deck_coef", self.deck.coef.shape, infinite=True)
+        rt = self.body_runtime
+        for a in _bodies.checkpointed(type(rt)) or ():
+            cur = getattr(rt, a)
+            if isinstance(cur, np.ndarray):
+                cur[...] = loaded.array(f"body_{a}", cur.shape, cur.dtype, infinite=True)
+            else:  # a scalar figure (e.g. a servo's largest error so far)
+                value = loaded.array(f"body_{a}", (), np.asarray(cur).dtype, infinite=True)
+                setattr(rt, a, type(cur)(value))
+        if abs(float(d.time) - loaded.t) > 0.0:
+            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (times disagree)")
+        self.body_state(restore=False)
 
     def _load_deck(self, y: np.ndarray) -> None:
         """A span's modes from the state ``y`` and every foot (and plan) at its span
@@ -791,6 +863,9 @@ class Runner:
         self.rec = rec
         self.fall: Fall | None = None
         self.sections = 0
+        # Paused at a sample (advance(pause=True)): the next advance goes on from the data as
+        # it is, without starting a step (which would restart the legs' compensation).
+        self.paused = False
         # The samples recorded by one compiled call where the body state is the compiled one.
         self._sample = None
         c = crowd
@@ -878,20 +953,30 @@ class Runner:
             return True
         return False
 
-    def advance(self, t_stop: float, section_target: int = 0) -> int:
-        """Run to ``t_stop``; returns ``core.ST_DONE``, ``ST_FELL`` or ``ST_SECTION``."""
-        with self.c.body_runtime.active():
-            return self._advance(t_stop, section_target)
+    def advance(self, t_stop: float, section_target: int = 0, pause: bool = False) -> int:
+        """Run to ``t_stop``; returns ``core.ST_DONE``, ``ST_FELL`` or ``ST_SECTION``, or (if
+        ``pause``) ``ST_PAUSED`` at the first sample after ``PAUSE_S`` of wall time.
 
-    def _advance(self, t_stop: float, section_target: int) -> int:
+        A pause comes after the sample's stall check, where the loop's next MuJoCo call is the
+        next step's ``mj_step``: the next call goes on from there, so pausing changes nothing
+        (tests/test_mujoco_checkpoints.py), and a checkpoint taken there resumes bit for bit.
+        """
+        with self.c.body_runtime.active():
+            return self._advance(t_stop, section_target, pause)
+
+    def _advance(self, t_stop: float, section_target: int, pause: bool = False) -> int:
         c = self.c
         m, d = c.m, c.d
         h = c.h
-        if self.rec is not None and self.rec.ctr[core.CT_SAMPLE] == 0 and d.time <= 1e-12:
-            self.record_sample()
-        c.scan.fp[kn.FP_SECTION] = 1.0 if section_target > 0 else 0.0
-        if self._immediate():
-            return core.ST_FELL
+        deadline = time.perf_counter() + PAUSE_S if pause else math.inf
+        if self.paused:
+            self.paused = False
+        else:
+            if self.rec is not None and self.rec.ctr[core.CT_SAMPLE] == 0 and d.time <= 1e-12:
+                self.record_sample()
+            c.scan.fp[kn.FP_SECTION] = 1.0 if section_target > 0 else 0.0
+            if self._immediate():
+                return core.ST_FELL
         scan, state0, before = c.scan, c.state0, c.before_step
         loop = c.native if before is None else None
         enforce = c.cmj.surface.enforce if c.cmj.surface.prescribed else None
@@ -955,7 +1040,8 @@ class Runner:
                         continue
                     scan.commit()
                     hits = kn.HIT_STALL  # check the stances (the kernel stopped before)
-                if abs(t1 - next_sample) <= 1e-9:
+                sampled = abs(t1 - next_sample) <= 1e-9
+                if sampled:
                     self.record_sample()
                     next_sample = self._next_sample_time()
                 if hits:
@@ -963,6 +1049,9 @@ class Runner:
                     if stalled.size:
                         self.fall = Fall(int(stalled[0]), t1, core.FALL_REASONS[core.FALL_STALLED])
                         return core.ST_FELL
+                if sampled and time.perf_counter() >= deadline and t1 < t_stop - 1e-12:
+                    self.paused = True
+                    return core.ST_PAUSED
         finally:
             c.counts["mj_steps"] += steps
 
@@ -1075,8 +1164,11 @@ class MujocoRun(EngineRun):
     """A run on the MuJoCo engine: a compiled :class:`Crowd` driven by a :class:`Runner`.
 
     ``crowd`` and ``runner`` are the engine's own pieces, for the MuJoCo-specific parts of a
-    caller (a body model's internal state, planning at a section).
+    caller (a body model's internal state, planning at a section). It pauses at samples
+    (:meth:`Runner.advance`), where it checkpoints (:meth:`checkpoint`).
     """
+
+    pauses = True
 
     def __init__(self, scenario: Scenario, model: CrowdModel, state: CrowdState, record: bool):
         self.scenario = scenario
@@ -1098,8 +1190,21 @@ class MujocoRun(EngineRun):
         controller (a body model with a swaying nominal gait starts its section map so)."""
         self.crowd.midstance(0)
 
-    def advance(self, t_stop: float, sections: int = 0) -> int:
-        return self.runner.advance(t_stop, section_target=sections)
+    def advance(self, t_stop: float, sections: int = 0, pause: bool = False) -> int:
+        return self.runner.advance(t_stop, section_target=sections, pause=pause)
+
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The run's arrays at a pause point: the crowd's state (:meth:`Crowd.checkpoint`) and
+        what is recorded so far."""
+        if not self.runner.paused or self.runner.sections:
+            raise MjbridgeError("a MuJoCo run checkpoints only where it paused")
+        return {**self.crowd.checkpoint(), **self.rec.checkpoint()}
+
+    def restore(self, loaded) -> None:
+        """Continue from a checkpoint (:meth:`checkpoint`) at its pause point."""
+        self.rec.restore(loaded)
+        self.crowd.restore(loaded)
+        self.runner.paused = True
 
     def state(self) -> CrowdState:
         return self.crowd.snapshot()
@@ -1149,6 +1254,15 @@ class MujocoEngine(Engine):
 
     def simulate_individual(self, scenario: Scenario, *, progress: bool = False) -> Result:
         return INDIVIDUAL(scenario, progress=progress)
+
+    def checkpoint_refusal(self, scenario: Scenario) -> str | None:
+        """A body model whose runtime does not declare its own state
+        (:func:`.bodies.checkpointed`) cannot checkpoint."""
+        body = _bodies.get(scenario.run.body)
+        if _bodies.checkpointed(body.runtime) is None:
+            return (f"the {body.name} body model on the mujoco engine (its runtime's state "
+                    "between steps is not declared for checkpoints)")
+        return None
 
     def section_body(self, scenario: Scenario, model: CrowdModel) -> core.SectionBody | None:
         """A body model other than the point mass: its nominal gait set in ``model``
