@@ -6,6 +6,9 @@
 * SIGINT and SIGTERM sent to a running ``mjbridge simulate`` end it within a few seconds with
   exit code 130 or 143, leave no result and no partial file, and leave a checkpoint from which
   ``--resume`` finishes the run with the uninterrupted run's result, array for array;
+* the MuJoCo engine's P-group runs (point mass, ``legs`` and ``pelvis`` bodies) pause at samples:
+  pausing at every one and checkpointing at every pause changes no array, and a run stopped, or
+  resumed in a fresh process from an early checkpoint, ends with the uninterrupted result;
 * checkpoints are checked when read: another scenario's, another format version, a damaged file
   or a result file is refused in one line (exit 2).
 
@@ -211,6 +214,8 @@ def stop_and_resume(tmp_path: Path, args: list[str], sig: int, reference: Scenar
 
 
 def _kind(args: list[str]) -> str:
+    if "mujoco" in args:
+        return "mujoco-crowd"
     if "--walker" in args:
         return "analytic-deck"
     if "accurate" in args:
@@ -255,6 +260,74 @@ def test_stopped_accurate_run_resumes_bit_for_bit(tmp_path):
     args = [*HEAVY, "--engine", "accurate", "--pedestrians", "40", "--groups", "4",
             "--duration", "150"]
     stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
+
+
+MUJOCO_GROUPS = ["--engine", "mujoco", "--pedestrians", "40", "--groups", "4"]
+
+
+def test_stopped_mujoco_run_resumes_bit_for_bit(tmp_path):
+    """P groups on the MuJoCo engine (paused at samples, mjbridge.mujoco.engine.PAUSE_S):
+    stopped by SIGTERM, then resumed in a fresh process (whose compiled model starts as
+    built, so every model array the run writes must come from the checkpoint)."""
+    args = [*MUJOCO_GROUPS, "--duration", "150"]
+    stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
+
+
+@pytest.mark.parametrize("body", ["point-mass", "legs", "pelvis"])
+def test_mujoco_results_do_not_depend_on_where_they_pause(body, monkeypatch, tmp_path):
+    """A MuJoCo run paused at every sample and checkpointed at every pause
+    (``--checkpoint-every 1e-9``), and one never paused: the same result, array for array;
+    the first made a return per sample."""
+    from mjbridge.mujoco import engine
+
+    args = [*MUJOCO_GROUPS, "--body", body, "--duration", "4" if body != "point-mass" else "20"]
+    sc = heavy_scenario(args)
+    monkeypatch.setattr(engine, "PAUSE_S", math.inf)
+    never = simulate(sc)
+    monkeypatch.setattr(engine, "PAUSE_S", 0.0)
+    calls = []
+    advance = engine.Runner.advance
+
+    def counted(self, *a, **kw):
+        calls.append(kw.get("pause"))
+        return advance(self, *a, **kw)
+
+    monkeypatch.setattr(engine.Runner, "advance", counted)
+    out, ck = tmp_path / "r.npz", tmp_path / "c.npz"
+    assert main(["simulate", *args, "--no-progress", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1e-9", "--out", str(out)]) == 0
+    samples = round(sc.run.duration / sc.run.sample_interval)
+    assert calls.count(True) == samples  # one return per sample after the first
+    assert ck.exists() and load(ck, "mujoco-crowd", sc).t > 0.0
+    assert_same(never, Result.load(out))
+
+
+@pytest.mark.parametrize("body", ["legs", "pelvis"])
+def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_path):
+    """A body model's run resumed in a fresh process from its first checkpoint (its servo's and
+    stance legs' state, the hip sites and gains it moved) ends with the uninterrupted run's
+    result, array for array."""
+    from mjbridge import checkpoint
+
+    args = [*MUJOCO_GROUPS, "--body", body, "--duration", "4"]
+    first, ck = tmp_path / "first.npz", tmp_path / "c.npz"
+    save = checkpoint.Session.save
+
+    def keep_first(self, *a, **kw):
+        save(self, *a, **kw)
+        if not first.exists():
+            first.write_bytes(self.path.read_bytes())
+
+    monkeypatch.setattr(checkpoint.Session, "save", keep_first)
+    assert main(["simulate", *args, "--no-progress", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1e-9", "--out", str(tmp_path / "whole.npz")]) == 0
+    sc = heavy_scenario(args)
+    assert 0.0 < load(first, "mujoco-crowd", sc).t < 0.5 * sc.run.duration
+    out = tmp_path / "resumed.npz"
+    resumed = cli(tmp_path, "simulate", *args, "--no-progress", "--resume", str(first),
+                  "--out", str(out))
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert_same(Result.load(tmp_path / "whole.npz"), Result.load(out))
 
 
 def heavy_scenario(args: list[str]) -> Scenario:
@@ -319,10 +392,13 @@ def test_damaged_or_foreign_checkpoints_are_refused(tmp_path, capsys):
 
 
 def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
-    """No silent run without checkpoints: the MuJoCo engine (bipeds and a lateral walker model)
-    and walkers crossing a span refuse --checkpoint before anything runs."""
+    """No silent run without checkpoints: on the MuJoCo engine the jointed body (its runtime
+    declares no state for them), individual walkers and a lateral walker model, and walkers
+    crossing a span, refuse --checkpoint before anything runs."""
     ck = str(tmp_path / "c.npz")
-    for extra in (["--engine", "mujoco"], ["--walker", "hof", "--engine", "mujoco"],
+    for extra in (["--engine", "mujoco", "--body", "jointed"],
+                  ["--engine", "mujoco", "--ramp", "2,2,10"],
+                  ["--walker", "hof", "--engine", "mujoco"],
                   ["--span", "millennium-north", "--ramp", "2,2,10"]):
         assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
         err = capsys.readouterr().err

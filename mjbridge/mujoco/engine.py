@@ -1194,10 +1194,11 @@ class MujocoRun(EngineRun):
         return self.runner.advance(t_stop, section_target=sections, pause=pause)
 
     def checkpoint(self) -> dict[str, np.ndarray]:
-        """The run's arrays at a pause point: the crowd's state (:meth:`Crowd.checkpoint`) and
-        what is recorded so far."""
-        if not self.runner.paused or self.runner.sections:
-            raise MjbridgeError("a MuJoCo run checkpoints only where it paused")
+        """The run's arrays at a pause point, or at its end: the crowd's state
+        (:meth:`Crowd.checkpoint`) and what is recorded so far."""
+        done = self.t >= self.scenario.run.duration - 1e-12
+        if not (self.runner.paused or done) or self.runner.sections:
+            raise MjbridgeError("a MuJoCo run checkpoints only where it paused or ended")
         return {**self.crowd.checkpoint(), **self.rec.checkpoint()}
 
     def restore(self, loaded) -> None:
