@@ -16,10 +16,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from mjbridge import units, walkers
+from mjbridge import guidelines, units, walkers
 from mjbridge.analysis import critical as cr
 from mjbridge.analysis.critical import DAMPING_AMPLITUDE
 from mjbridge.analysis.floquet import floquet
+from mjbridge.errors import MjbridgeError
 from mjbridge.experiments import stander
 from mjbridge.experiments.sweep import run_sweep
 from mjbridge.experiments.workers import (
@@ -47,9 +48,9 @@ def _base(ctx: Context, **updates) -> Scenario:
     return preset(ctx.preset).with_updates(updates)
 
 
-def _sweep(ctx: Context, name: str, worker, points):
+def _sweep(ctx: Context, name: str, worker, points, on_error: str = "raise"):
     return run_sweep(name, worker, points, jobs=ctx.jobs, cache_dir=ctx.cache_dir,
-                     progress=ctx.progress)
+                     progress=ctx.progress, on_error=on_error)
 
 
 def _pt(scenario: Scenario, **extra) -> dict:
@@ -777,23 +778,31 @@ def engines(ctx: Context) -> dict:
 
 def bodies(ctx: Context) -> dict:
     """Body models of the MuJoCo engine against the point-mass biped: nominal gait, rigid-ground
-    multipliers, bridge onset and steady RMS against N (P = 4, paper gains).
+    multipliers, bridge onset and steady RMS against N (P = 4, paper gains), and the comparison
+    table on the Millennium deck (:func:`body_table`).
 
     MuJoCo runs cost ~50x the analytic engine's, so the bridge runs are shorter than fig2b's
-    (600 time units quick, 800 full) on a coarse grid: onsets are to the grid spacing. On rigid
+    (600 time units quick, 800 full) at N = 100 and 400 only (the table's steady RMS is read at
+    400): an onset is only placed between the two. On rigid
     ground (200 time units, one biped) each model's step width, lateral sway and, for the pelvis,
     trunk angles are measured; on the bridge also the mean order parameter and the dominant
     frequency of X(t) (a swaying body forces the bridge at its stride frequency at every N).
+    A biped that falls is an outcome of its run (``fallen``), never an error.
     """
-    from mjbridge.mujoco.shooting import body_gait  # on use: the MuJoCo engine, not at CLI start-up
+    from mjbridge.mujoco import bodies as body_models  # on use: the MuJoCo engine
+    from mjbridge.mujoco.shooting import body_gait
 
-    models = ("point-mass", "legs", "pelvis")
+    models = tuple(b for b in body_models.names() if "/" not in b)
     duration = 600.0 if ctx.quick else 800.0
-    ns = [50, *range(100, 401, 100)] if ctx.quick else [50, *range(100, 401, 50)]
+    ns = [100, 400]
     base = _base(ctx, **{"run.engine": "mujoco"})
     h = base.run.timestep
-    gaits = {b: body_gait(b, base.biped.step_frequency, base.biped.speed, h).to_dict()
-             for b in models}
+    gaits = {}
+    for b in models:
+        try:
+            gaits[b] = body_gait(b, base.biped.step_frequency, base.biped.speed, h).to_dict()
+        except MjbridgeError as exc:  # no periodic gait is an outcome of that body
+            gaits[b] = {"error": str(exc)}
     fl = _sweep(ctx, "bodies-floquet", floquet_point,
                 [_pt(base.with_updates({"surface.kind": "ground", "run.body": b}))
                  for b in models])
@@ -811,8 +820,8 @@ def bodies(ctx: Context) -> dict:
         rows = res[k * len(ns):(k + 1) * len(ns)]
         regimes = [r["regime"] for r in rows]
         onset, periodic_from = _onset(ns, regimes)
-        table[b] = {"midstance_speed": gaits[b]["midstance_speed"],
-                    "push_off": gaits[b]["push_off"],
+        table[b] = {"midstance_speed": gaits[b].get("midstance_speed"),
+                    "push_off": gaits[b].get("push_off"),
                     "ground_max_abs": fl[k].get("max_abs"),
                     "ground_multipliers_abs": fl[k].get("abs"),
                     "ground_step_width": walk[k].get("step_width"),
@@ -824,12 +833,227 @@ def bodies(ctx: Context) -> dict:
                     "order_parameter": [r["order_parameter_mean"] for r in rows],
                     "frequency": [r["dominant_frequency"] for r in rows],
                     "fallen": [r["fallen"] for r in rows],
-                    "wall_seconds": sum(r["wall_seconds"] for r in rows)}
+                    "end_time": [r["end_time"] for r in rows],
+                    "wall_seconds": sum(r["wall_seconds"] for r in rows),
+                    "walker_time": sum(4 * r["end_time"] for r in rows)}
     head = {b: {k: v for k, v in t.items()
-                if k not in ("rms", "regime", "fallen", "order_parameter", "frequency")}
+                if k not in ("rms", "regime", "fallen", "order_parameter", "frequency",
+                             "end_time")}
             for b, t in table.items()}
+    comparison = body_table(ctx, (*models, BODY_TABLE_WALKER), sweep=(ns, table))
     return {"headline": head, "N": ns, "models": table, "gaits": gaits, "duration": duration,
-            "groups": 4}
+            "groups": 4, "comparison": comparison}
+
+
+# --------------------------------------------------------------------------- the bodies' table
+# Deck frequencies of the damping curves [Hz] (the Millennium deck's 1.03 Hz is added). Quick:
+# the deck's frequency alone.
+BODY_DAMPING_HZ = (0.5, 0.8, 1.2)
+# Damping runs: the damping command's 1000 time units (the last STEADY_WINDOW measured); quick
+# 250 (a shorter transient, the same window).
+BODY_DAMPING_DURATION = (250.0, 1000.0)
+BODY_CRITICAL_DURATION = (300.0, 400.0)  # simulation method's runs [time units] (quick, full)
+BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bodies cost more)
+BODY_CRITICAL_RESOLUTION = (64, 16)  # simulation method's final bracket [walkers] (quick, full)
+# Arup's ramp for the bodies' individual walkers on MuJoCo: (start, add, every [time units],
+# duration [time units]); seeds. A body's individual walkers cost about 35 ms per walker and
+# time unit here (legs, 20 walkers) and each walker's own gait shooting 3-8 s, so the full
+# ramp here is far shorter than Arup's (`arup`: 50 + 10 every 298 time units to 260): 2 walkers
+# and 2 more every 20 time units to 6, which measures the cost but stays below any onset.
+BODY_RAMP = ((2.0, 2.0, 5.0, 12.0), (2.0, 2.0, 20.0, 50.0))
+BODY_RAMP_SEEDS = ((1,), (1, 2))
+BODY_RMS_N = 400  # the steady RMS is read at this N of the bridge sweep
+# the walker model beside the bodies (analytic engine)
+BODY_TABLE_WALKER = "hof"
+BODY_COLUMNS = ("damping", "critical damping", "critical floquet", "critical simulation", "ramp")
+
+
+def _damping_row(r: dict, f_hz: float) -> dict:
+    return {"frequency_hz": f_hz, "damping_ns_per_m": _si(r.get("damping"), "damping"),
+            "added_mass_kg": _si(r.get("added_mass"), "mass"),
+            "error_ns_per_m": _si(r.get("damping_error"), "damping"),
+            "fell": r.get("fell"), "error": r.get("error"),
+            "damping": r.get("damping"), "damping_error": r.get("damping_error")}
+
+
+def _first_evaluation(c: dict | None) -> dict | None:
+    """The damping method's first measurement (at the deck frequency) as a damping point."""
+    evals = ((c or {}).get("details") or {}).get("evaluations") or []
+    if not evals:
+        return None
+    e = evals[0]
+    return {"damping": e["damping"], "added_mass": e["added_mass"], "damping_error": e["error"],
+            "fell": bool((e.get("details") or {}).get("fell", False))}
+
+
+def _critical_outcome(c: dict) -> dict:
+    """A critical point's result with its falls counted (a fall is an outcome)."""
+    det = c.get("details") or {}
+    evals = det.get("evaluations") or []
+    growth = det.get("growth") or {}
+    return {**c, "fell": any((e.get("details") or {}).get("fell") for e in evals)
+            or any(g.get("fell") for g in growth.values()),
+            "falls_at_N": [int(n) for n, g in growth.items() if g.get("fell")]}
+
+
+def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict:
+    """The comparison table on the Millennium deck (issue 21): one row per name in ``names``, a
+    body model (the biped on the MuJoCo engine) or a walker model (its own engine, e.g.
+    ``BODY_TABLE_WALKER``), beside the measured anchors. Columns (``columns``, a subset of
+    ``BODY_COLUMNS``; the others are left out of the rows):
+
+    - ``damping``: damping and added mass per walker against deck frequency
+      (``BODY_DAMPING_HZ`` and the deck's, A = 2.5 mm; error: the change when the measured
+      window is halved; a walker model's closed form where it has one), and the point mass on
+      the analytic engine at the deck frequency (the two engines' point mass agree);
+    - ``critical damping``, ``critical floquet``, ``critical simulation``: N_crit by damping
+      (corrected for the added mass), by the in-step Floquet map and by simulation (a body:
+      ``BODY_CRITICAL_GROUPS`` identical groups; a walker model: each walker its own), each with
+      its stated error;
+    - ``ramp``: the onset N of a ramp of individual walkers (``BODY_RAMP``, seeds
+      ``BODY_RAMP_SEEDS``) and their cost per walker per time unit;
+    - from ``sweep`` = ``(ns, rows)`` of :func:`bodies`' bridge sweep where given: the steady RMS
+      at N = ``BODY_RMS_N`` and the cost per simulated biped per time unit of P groups.
+
+    A fall is a recorded outcome in every column (``fell``), never an error.
+    """
+    unknown = set(columns) - set(BODY_COLUMNS)
+    if unknown:
+        raise MjbridgeError(f"unknown columns {sorted(unknown)}; known: {', '.join(BODY_COLUMNS)}")
+    q = 0 if ctx.quick else 1
+    deck = cr.millennium_deck()
+    deck_table = {"mass": deck.mass, "damping": deck.damping, "stiffness": deck.stiffness}
+    deck_hz = round(units.to_si(deck.natural_frequency, "frequency"), 6)
+    freqs_hz = [deck_hz] if ctx.quick else sorted({*BODY_DAMPING_HZ, deck_hz})
+    base = _base(ctx, **{"run.engine": "mujoco", "crowd.seed": 0})
+    start, add, every, ramp_duration = BODY_RAMP[q]
+    seeds = BODY_RAMP_SEEDS[q]
+
+    def freq(f_hz):  # the deck's own frequency exactly (the damping method measures there)
+        return deck.natural_frequency if f_hz == deck_hz else units.from_si(f_hz, "frequency")
+
+    def is_walker(name):
+        return name in walkers.names()
+
+    def scenarios(name):
+        if is_walker(name):
+            return _base(ctx, **{"walker.model": name, "crowd.seed": 0})
+        return base.with_updates({"run.body": name})
+
+    everyone = list(names)
+    scs = {name: scenarios(name) for name in everyone}
+    methods = {name: "closed-form" if is_walker(name) and walkers.get(name).closed_form
+               else "simulation" for name in everyone}
+    dscs = {name: sc.with_updates({"run.duration": BODY_DAMPING_DURATION[q]})
+            for name, sc in scs.items()}
+    rows = {name: {"engine": sc.run.engine, "walker": sc.walker.model,
+                   "body": None if is_walker(name) else sc.run.body,
+                   "damping_method": methods[name], "critical": {}}
+            for name, sc in scs.items()}
+    # one sweep per kind of point, every row's points together (they run in parallel)
+    found = {}
+    for column, label, point in (
+            ("critical damping", "damping", lambda name: {
+                "scenario": dscs[name].to_dict(), "deck": deck_table, "method": "damping",
+                "damping_method": methods[name]}),
+            ("critical floquet", "floquet (in-step)", lambda name: {
+                "scenario": scs[name].to_dict(), "deck": deck_table, "method": "floquet",
+                "phases": "in-step"})):
+        if column in columns:
+            for name, c in zip(everyone, _sweep(ctx, "bodies-critical", critical_point,
+                                                [point(name) for name in everyone]),
+                               strict=True):
+                rows[name]["critical"][label] = _critical_outcome(c)
+                if c.get("n_crit") is not None:
+                    found.setdefault(name, c["n_crit"])
+    if "damping" in columns:
+        # the damping method's first evaluation is the curve's point at the deck frequency (the
+        # same measurement: scenario, frequency, amplitude, method), so it is not run twice
+        first = {name: _first_evaluation(rows[name]["critical"].get("damping"))
+                 for name in everyone}
+        todo = [(name, f) for name in everyone for f in freqs_hz
+                if not (f == deck_hz and first[name] is not None)]
+        res = _sweep(ctx, "bodies-damping", damping_point, [
+            {"scenario": dscs[name].to_dict(), "frequency": freq(f),
+             "amplitude": DAMPING_AMPLITUDE, "method": methods[name]} for name, f in todo])
+        got = {key: r for key, r in zip(todo, res, strict=True)}
+        for name in everyone:
+            rows[name]["damping"] = [_damping_row(got.get((name, f)) or first[name], f)
+                                     for f in freqs_hz]
+    if "critical simulation" in columns:
+        sims = _sweep(ctx, "bodies-critical", critical_point, [
+            {"scenario": scs[name].with_updates({"run.duration": BODY_CRITICAL_DURATION[q]} | (
+                {} if is_walker(name) else
+                {"crowd.pedestrians": float(BODY_CRITICAL_GROUPS),
+                 "crowd.groups": BODY_CRITICAL_GROUPS})).to_dict(),
+             "deck": deck_table, "method": "simulation", "guess": found.get(name),
+             "resolution": BODY_CRITICAL_RESOLUTION[q], "per_walker": is_walker(name)}
+            for name in everyone])
+        for name, c in zip(everyone, sims, strict=True):
+            rows[name]["critical"]["simulation"] = _critical_outcome(c)
+    if "ramp" in columns:
+        ramps = _sweep(ctx, "bodies-ramp", simulate_point, [
+            _pt(scs[name].replace(surface=SurfaceParams(kind="bridge", bridge=deck))
+                .with_updates({"walkers.ramp": [start, add, every],
+                               "run.duration": ramp_duration, "crowd.seed": s}),
+                series=["envelope", "crowd_size"], series_step=1.0)
+            for name in everyone for s in seeds], on_error="record")
+        for k, name in enumerate(everyone):
+            # a run the engine stopped (its error is in the sweep's record) is an outcome here
+            stopped = [s for s, r in zip(seeds, ramps[k * len(seeds):(k + 1) * len(seeds)],
+                                         strict=True) if r is None]
+            ramp = [r for r in ramps[k * len(seeds):(k + 1) * len(seeds)] if r is not None]
+            walker_time = [_walker_time(r["series"]) for r in ramp]
+            cost = [r["wall_seconds"] / w for r, w in zip(ramp, walker_time, strict=True) if w]
+            rows[name]["ramp"] = {**_onsets(ramp), "seeds": [s for s in seeds
+                                                             if s not in stopped],
+                                  "engine_stopped_seeds": stopped,
+                                  "pedestrians_final": [r["pedestrians_final"] for r in ramp],
+                                  "end_time": [r["end_time"] for r in ramp],
+                                  "wall_seconds": [r["wall_seconds"] for r in ramp],
+                                  "walker_time": walker_time,
+                                  "series": [r["series"] for r in ramp]}
+            rows[name]["cost_individual_s"] = float(np.mean(cost)) if cost else None
+    for name in everyone:
+        if sweep is not None and name in sweep[1]:
+            ns, t = sweep
+            at = ns.index(BODY_RMS_N) if BODY_RMS_N in ns else None
+            rows[name]["rms_N"] = BODY_RMS_N if at is not None else None
+            rows[name]["rms"] = t[name]["rms"][at] if at is not None else None
+            rows[name]["rms_m"] = _si(rows[name]["rms"], "length")
+            rows[name]["rms_fell"] = bool(t[name]["fallen"][at]) if at is not None else None
+            rows[name]["cost_groups_s"] = (t[name]["wall_seconds"] / t[name]["walker_time"]
+                                           if t[name]["walker_time"] else None)
+    # the point mass on the analytic engine, at the deck frequency (the engines' agreement)
+    analytic = None
+    if "damping" in columns:
+        ref = _base(ctx, **{"crowd.seed": 0, "run.duration": BODY_DAMPING_DURATION[q]})
+        analytic = _damping_row(_sweep(ctx, "bodies-damping", damping_point, [
+            {"scenario": ref.to_dict(), "frequency": deck.natural_frequency,
+             "amplitude": DAMPING_AMPLITUDE, "method": "simulation"}])[0], deck_hz)
+    anchors = {"arup_stable_N": ARUP_STABLE_N, "arup_onset_N": ARUP_ONSET_N,
+               "arup_source": "Dallard et al. 2001 (Arup's crowd test on the north span)",
+               "damping_ns_per_m": -guidelines.ARUP_K.value,
+               "damping_source": guidelines.ARUP_K.source,
+               "damping_range_hz": [0.5, 1.0]}
+    fixed = {"deck": cr.deck_dict(deck), "frequencies_hz": freqs_hz,
+             "damping_amplitude_m": _si(DAMPING_AMPLITUDE, "length"),
+             "damping_duration": BODY_DAMPING_DURATION[q],
+             "critical_duration": BODY_CRITICAL_DURATION[q],
+             "critical_groups": BODY_CRITICAL_GROUPS,
+             "critical_resolution": BODY_CRITICAL_RESOLUTION[q],
+             "ramp": {"start": start, "add": add, "every": every, "duration": ramp_duration,
+                      "seeds": list(seeds)},
+             "rms_N": BODY_RMS_N, "seed": 0, "walker": BODY_TABLE_WALKER,
+             "cost": "wall seconds per simulated walker per time unit, shared machine"}
+    return {"fixed": fixed, "anchors": anchors, "rows": rows,
+            "point_mass_analytic": analytic, "columns": list(columns)}
+
+
+def _walker_time(series: dict) -> float:
+    """Walker time units on the deck of a ramp run: the integral of its crowd size."""
+    t, n = np.asarray(series["t"]), np.asarray(series["crowd_size"])
+    return float(np.sum(0.5 * (n[1:] + n[:-1]) * np.diff(t))) if t.size > 1 else 0.0
 
 
 # --------------------------------------------------------------------------- walker models
