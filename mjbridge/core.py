@@ -185,13 +185,15 @@ class Recorder:
         self.joint_force = np.zeros((n, p, len(names[1])))
 
     _SAMPLED = ("t", "y", "foot", "plan", "armed")
+    JOINT_ARRAYS = ("joint_pos", "joint_vel", "joint_force")
 
     def checkpoint(self) -> dict[str, np.ndarray]:
         """What is recorded so far, as a checkpoint's ``rec_*`` arrays."""
         k, n = int(self.ctr[CT_SAMPLE]), int(self.ctr[CT_STEPS])
         out = {f"rec_{a}": getattr(self, a)[:k] for a in self._SAMPLED}
         if self.joint_pos is not None:
-            out["rec_joint_pos"], out["rec_joint_vel"] = self.joint_pos[:k], self.joint_vel[:k]
+            for a in self.JOINT_ARRAYS:
+                out[f"rec_{a}"] = getattr(self, a)[:k]
         out["rec_steps"] = self.steps[:n]
         out["rec_ctr"] = self.ctr
         return out
@@ -202,7 +204,7 @@ class Recorder:
         k, n = int(ctr[CT_SAMPLE]), int(ctr[CT_STEPS])
         if not (0 <= k <= self.t.shape[0] and 0 <= n):
             raise MjbridgeError(f"{loaded.path}: damaged checkpoint (counters {k}, {n})")
-        names = self._SAMPLED + (() if self.joint_pos is None else ("joint_pos", "joint_vel"))
+        names = self._SAMPLED + (() if self.joint_pos is None else self.JOINT_ARRAYS)
         for a in names:
             cur = getattr(self, a)
             cur[:k] = loaded.array(f"rec_{a}", (k, *cur.shape[1:]), cur.dtype)

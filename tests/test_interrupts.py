@@ -308,7 +308,9 @@ def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_pat
     stance legs' state, the hip sites and gains it moved) ends with the uninterrupted run's
     result, array for array."""
     from mjbridge import checkpoint
+    from mjbridge.mujoco import engine
 
+    monkeypatch.setattr(engine, "PAUSE_S", 0.0)  # a pause at every sample: the first at 0.1
     args = [*MUJOCO_GROUPS, "--body", body, "--duration", "4"]
     first, ck = tmp_path / "first.npz", tmp_path / "c.npz"
     save = checkpoint.Session.save
@@ -322,7 +324,7 @@ def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_pat
     assert main(["simulate", *args, "--no-progress", "--checkpoint", str(ck),
                  "--checkpoint-every", "1e-9", "--out", str(tmp_path / "whole.npz")]) == 0
     sc = heavy_scenario(args)
-    assert 0.0 < load(first, "mujoco-crowd", sc).t < 0.5 * sc.run.duration
+    assert load(first, "mujoco-crowd", sc).t == pytest.approx(sc.run.sample_interval)
     out = tmp_path / "resumed.npz"
     resumed = cli(tmp_path, "simulate", *args, "--no-progress", "--resume", str(first),
                   "--out", str(out))

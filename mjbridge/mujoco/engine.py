@@ -375,9 +375,9 @@ class Crowd:
 
     def restore(self, loaded) -> None:
         """Continue from :meth:`checkpoint`'s arrays (read by :func:`mjbridge.checkpoint.load`,
-        each checked against this crowd's), after which the data is as it was at the pause
-        point: the sample's body state is computed again (:meth:`body_state`), as the paused
-        run had computed it last, so that the next step starts from the same data."""
+        each checked against this crowd's); the data is then as the paused run left it once
+        the sample taken there is taken again (:meth:`Runner.restore`), so that the next step
+        starts from the same data."""
         m, d = self.m, self.d
         for a in _MODEL_ARRAYS:
             cur = getattr(m, a)
@@ -396,6 +396,12 @@ class Crowd:
                 cur[...] = loaded.array(f"{prefix}_{a}", cur.shape, cur.dtype, infinite=True)
         if self.deck is not None:
             self.deck.coef[...] = loaded.array("deck_coef", self.deck.coef.shape, infinite=True)
+        self.restore_body(loaded)
+        if abs(float(d.time) - loaded.t) > 0.0:
+            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (times disagree)")
+
+    def restore_body(self, loaded) -> None:
+        """The body runtime's part of :meth:`restore`."""
         rt = self.body_runtime
         for a in _bodies.checkpointed(type(rt)) or ():
             cur = getattr(rt, a)
@@ -404,9 +410,6 @@ class Crowd:
             else:  # a scalar figure (e.g. a servo's largest error so far)
                 value = loaded.array(f"body_{a}", (), np.asarray(cur).dtype, infinite=True)
                 setattr(rt, a, type(cur)(value))
-        if abs(float(d.time) - loaded.t) > 0.0:
-            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (times disagree)")
-        self.body_state(restore=False)
 
     def _load_deck(self, y: np.ndarray) -> None:
         """A span's modes from the state ``y`` and every foot (and plan) at its span
@@ -899,6 +902,26 @@ class Runner:
         rec.armed[k] = c.armed
         rec.ctr[core.CT_SAMPLE] = k + 1
 
+    def restore(self, loaded) -> None:
+        """After :meth:`Crowd.restore` at a pause point: take its sample again (the last one
+        recorded), which leaves MuJoCo's data as the paused run's sample left it, and check
+        that it recurs bit for bit."""
+        rec = self.rec
+        k = int(rec.ctr[core.CT_SAMPLE]) - 1
+        if k < 0 or abs(k * rec.sample_dt - float(self.c.d.time)) > 1e-9:
+            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (not at a sample)")
+        names = ("y", "foot", "plan", "armed", *(() if rec.joint_pos is None
+                                                 else rec.JOINT_ARRAYS))
+        saved = {a: getattr(rec, a)[k].copy() for a in names}
+        rec.ctr[core.CT_SAMPLE] = k
+        with self.c.body_runtime.active():  # (as in the run loop)
+            self.record_sample()
+        self.c.restore_body(loaded)  # (what a body's callbacks counted there, counted once)
+        if any(not np.array_equal(saved[a], getattr(rec, a)[k]) for a in names):
+            raise MjbridgeError(f"{loaded.path}: damaged checkpoint (its last sample does not "
+                                "recur from its state)")
+        self.paused = True
+
     def _next_sample_time(self) -> float:
         if self.rec is None:
             return math.inf
@@ -1206,7 +1229,8 @@ class MujocoRun(EngineRun):
         """Continue from a checkpoint (:meth:`checkpoint`) at its pause point."""
         self.rec.restore(loaded)
         self.crowd.restore(loaded)
-        self.runner.paused = True
+        if self.t < self.scenario.run.duration - 1e-12:  # (else it ended: no step follows)
+            self.runner.restore(loaded)
 
     def state(self) -> CrowdState:
         return self.crowd.snapshot()
