@@ -327,10 +327,7 @@ def _checkpoint(t, q, walkers, schedule, falls, departed, samples, log) -> dict[
         queue=np.array(schedule.queue, dtype=np.int64),
         departed=np.array(schedule.departed, dtype=float).reshape(-1, 2),
         crossed=np.array(departed, dtype=float).reshape(-1, 2),
-        fall_biped=np.array([f.biped for f in falls], dtype=np.int64),
-        fall_time=np.array([f.time for f in falls], dtype=float),
-        fall_reason=np.array([core.FALL_REASONS.index(f.reason) for f in falls],
-                             dtype=np.int64))
+        **individual.falls_arrays(falls))
     return out
 
 
@@ -375,13 +372,7 @@ def _restore(loaded, q, schedule, falls, departed, samples, log):
         raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (queue)")
     schedule.departed = _walker_list(loaded, "departed", p)
     departed.extend(_walker_list(loaded, "crossed", p))
-    fb = loaded.array("fall_biped", (-1,), np.int64)
-    ft = loaded.array("fall_time", fb.shape)
-    fr = loaded.array("fall_reason", fb.shape, np.int64)
-    if np.any((fr < 0) | (fr >= len(core.FALL_REASONS))) or np.any((fb < 0) | (fb >= p)):
-        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (falls)")
-    falls.extend(Fall(int(b), float(tf), core.FALL_REASONS[int(r)])
-                 for b, tf, r in zip(fb, ft, fr, strict=True))
+    falls.extend(individual.falls_from(loaded, p))
     t = float(loaded.array("t", ()))
     if t != loaded.t:
         raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (times disagree)")

@@ -931,11 +931,27 @@ def _checkpoint(t, deck, schedule, falls, samp_t, samp_y, samp_foot, samp_plan, 
         schedule=np.array([schedule.next_arrival, schedule.next_departure]),
         queue=np.array(schedule.queue, dtype=np.int64),
         departed=np.array(schedule.departed, dtype=float).reshape(-1, 2),
-        fall_biped=np.array([f.biped for f in falls], dtype=np.int64),
-        fall_time=np.array([f.time for f in falls], dtype=float),
-        fall_reason=np.array([core.FALL_REASONS.index(f.reason) for f in falls],
-                             dtype=np.int64))
+        **falls_arrays(falls))
     return out
+
+
+def falls_arrays(falls: list[Fall]) -> dict[str, np.ndarray]:
+    """A checkpoint's members for a run's falls so far (read back by :func:`falls_from`)."""
+    return {"fall_biped": np.array([f.biped for f in falls], dtype=np.int64),
+            "fall_time": np.array([f.time for f in falls], dtype=float),
+            "fall_reason": np.array([core.FALL_REASONS.index(f.reason) for f in falls],
+                                    dtype=np.int64)}
+
+
+def falls_from(loaded, p: int) -> list[Fall]:
+    """The falls of a checkpoint (:func:`falls_arrays`) of ``p`` walkers, each checked."""
+    fb = loaded.array("fall_biped", (-1,), np.int64)
+    ft = loaded.array("fall_time", fb.shape)
+    fr = loaded.array("fall_reason", fb.shape, np.int64)
+    if np.any((fr < 0) | (fr >= len(core.FALL_REASONS))) or np.any((fb < 0) | (fb >= p)):
+        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (falls)")
+    return [Fall(int(b), float(tf), core.FALL_REASONS[int(r)])
+            for b, tf, r in zip(fb, ft, fr, strict=True)]
 
 
 def _restore(loaded, deck, schedule, falls, samp_t, samp_y, samp_foot, samp_plan, samp_armed,
@@ -962,13 +978,7 @@ def _restore(loaded, deck, schedule, falls, samp_t, samp_y, samp_foot, samp_plan
     schedule.next_arrival, schedule.next_departure = int(nxt[0]), int(nxt[1])
     schedule.queue = [int(q) for q in loaded.array("queue", (-1,), np.int64)]
     schedule.departed = [[int(w), float(td)] for w, td in loaded.array("departed", (-1, 2))]
-    fb = loaded.array("fall_biped", (-1,), np.int64)
-    ft = loaded.array("fall_time", fb.shape)
-    fr = loaded.array("fall_reason", fb.shape, np.int64)
-    if np.any((fr < 0) | (fr >= len(core.FALL_REASONS))) or np.any((fb < 0) | (fb >= p)):
-        raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (falls)")
-    falls.extend(Fall(int(b), float(tf), core.FALL_REASONS[int(r)])
-                 for b, tf, r in zip(fb, ft, fr, strict=True))
+    falls.extend(falls_from(loaded, p))
     t = float(loaded.array("t", ()))
     if t != loaded.t:
         raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (times disagree)")

@@ -973,16 +973,8 @@ def update(folder: str | Path, path: str | Path) -> Path:
         if len(notes) != 1:
             raise ValueError(f"{path}: no single note of {name}")
         lines[notes[0]] = note_line(row)
-    section = speed_lines(data["figS4"], data["figS5"])
-    start = next((i for i, ln in enumerate(lines) if ln == SPEED_SECTION), None)
-    if start is not None:
-        end = next((i for i, ln in enumerate(lines) if i > start and ln.startswith("## ")
-                    and ln != "## Periodic thresholds of Figs. S4 and S5"), len(lines))
-        lines[start:end] = section
-    else:
-        end = next((i for i, ln in enumerate(lines) if ln == "## First onsets on the real spans"),
-                   len(lines))
-        lines[end:end] = section
+    _put_section(lines, SPEED_SECTION, speed_lines(data["figS4"], data["figS5"]),
+                 inside=("## Periodic thresholds of Figs. S4 and S5",))
     return write_text(path, "\n".join(lines))
 
 
@@ -1017,14 +1009,20 @@ def update_bodies(folder: str | Path, path: str | Path) -> Path:
                     if ln.startswith("- **(beyond the paper) the same threshold behaviour")]
             head = lines.index("## Notes on each verdict")
             lines.insert((prev[0] if prev else head + 1) + 1, note_line(row))
-    section = bodies_table_lines(bd)
-    start = next((i for i, ln in enumerate(lines) if ln == BODIES_SECTION), None)
+    _put_section(lines, BODIES_SECTION, bodies_table_lines(bd))
+    return write_text(path, "\n".join(lines))
+
+
+def _put_section(lines: list[str], heading: str, section: list[str],
+                 inside: tuple[str, ...] = ()) -> None:
+    """Replace the report's section ``heading`` (to the next ``## `` heading not in ``inside``)
+    by ``section``, or add it before the real spans' onsets (or at the end)."""
+    start = next((i for i, ln in enumerate(lines) if ln == heading), None)
     if start is not None:
-        end = next((i for i, ln in enumerate(lines) if i > start and ln.startswith("## ")),
-                   len(lines))
+        end = next((i for i, ln in enumerate(lines) if i > start and ln.startswith("## ")
+                    and ln not in inside), len(lines))
         lines[start:end] = section
     else:
         end = next((i for i, ln in enumerate(lines) if ln == "## First onsets on the real spans"),
                    len(lines))
         lines[end:end] = section
-    return write_text(path, "\n".join(lines))
