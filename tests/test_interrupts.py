@@ -327,7 +327,7 @@ def test_stopped_mujoco_run_resumes_bit_for_bit(tmp_path):
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
-@pytest.mark.parametrize("body", ["point-mass", "legs", "pelvis"])
+@pytest.mark.parametrize("body", ["point-mass", "legs", "pelvis", "jointed"])
 def test_mujoco_results_do_not_depend_on_where_they_pause(body, monkeypatch, tmp_path):
     """A MuJoCo run paused at every sample and checkpointed at every pause
     (``--checkpoint-every 1e-9``), and one never paused: the same result, array for array;
@@ -356,7 +356,8 @@ def test_mujoco_results_do_not_depend_on_where_they_pause(body, monkeypatch, tmp
     assert_same(never, Result.load(out))
 
 
-@pytest.mark.parametrize("body", ["legs", "pelvis"])
+@pytest.mark.parametrize("body", ["legs", "pelvis",
+                                  pytest.param("jointed", marks=pytest.mark.slow)])
 def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_path):
     """A body model's run resumed in a fresh process from its first checkpoint (its servo's and
     stance legs' state, the hip sites and gains it moved) ends with the uninterrupted run's

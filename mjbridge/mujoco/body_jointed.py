@@ -347,6 +347,9 @@ class JointedRuntime(BodyRuntime):
                       "swing_abd_rate_err", "swing_flex_rate_err", "swing_knee_rate_err")
     # the swing leg's abduction (about y) flips under x -> -x; flexion and knee (about x) do not
     internal_mirror = (1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0, 1.0, 1.0, -1.0, 1.0, 1.0)
+    # its state between steps (checkpoints; the hip sites it moves are model arrays, its pins'
+    # switches and the motors' controls MuJoCo's state)
+    CHECKPOINTED = ("side_", "lift", "nominal", "t_plan", "landing_error")
 
     @classmethod
     def add_to_spec(cls, spec, pre, mass, solref, solimp):
