@@ -51,9 +51,8 @@ def check_checkpoints(scenario: Scenario) -> str:
     """
     run = scenario.run
     if run.engine == "mujoco":
-        if scenario.walker.model != "biped":
-            raise unsupported(f"the {scenario.walker.model} walker model on the mujoco engine "
-                              "(its P-group bipeds checkpoint)")
+        if scenario.walker.model != "biped":  # the pendulum walkers (mjbridge.mujoco.lateral)
+            return "mujoco-lateral"
         if scenario.walkers.enabled:
             raise unsupported("individual walkers on the mujoco engine (each arrival, departure "
                               "and fall rebuilds the crowd; its P-group bipeds checkpoint)")

@@ -215,7 +215,7 @@ def stop_and_resume(tmp_path: Path, args: list[str], sig: int, reference: Scenar
 
 def _kind(args: list[str]) -> str:
     if "mujoco" in args:
-        return "mujoco-crowd"
+        return "mujoco-lateral" if "--walker" in args else "mujoco-crowd"
     if "--walker" in args:
         return "analytic-deck"
     if "accurate" in args:
@@ -387,6 +387,86 @@ def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_pat
     assert_same(Result.load(tmp_path / "whole.npz"), Result.load(out))
 
 
+def test_a_body_runtime_declares_the_state_a_run_changes():
+    """A MuJoCo checkpoint keeps a body runtime's declared state (its ``CHECKPOINTED``) and a
+    resumed run rebuilds the rest as a fresh run of the scenario does, so every attribute a run
+    changes must be declared: after 3 time units (steps on both sides), each undeclared
+    attribute of every body's runtime equals a freshly started run's."""
+    from mjbridge.mujoco import bodies, engine
+
+    for body in ("legs", "pelvis", "jointed"):
+        sc = heavy_scenario([*MUJOCO_GROUPS, "--body", body, "--duration", "3"])
+        fresh = engine.MUJOCO.start(sc).crowd.body_runtime
+        before = {k: np.array(v, copy=True) for k, v in vars(fresh).items()
+                  if isinstance(v, (np.ndarray, float, int))}
+        run = engine.MUJOCO.start(sc)
+        assert run.advance(3.0) == engine.core.ST_DONE
+        rt = run.crowd.body_runtime
+        declared = bodies.checkpointed(type(rt))
+        changed = [k for k, v in before.items()
+                   if not np.array_equal(v, np.asarray(getattr(rt, k)), equal_nan=True)]
+        assert changed and set(changed) <= set(declared), (body, changed, declared)
+        assert not [k for k, v in vars(rt).items() if k != "crowd" and k not in before
+                    and k not in declared and not isinstance(v, tuple)], body
+
+
+def stopped_at(monkeypatch, sc: Scenario, ck: Path, kind: str, t_stop: float):
+    """Run ``sc`` saving checkpoints to ``ck``, stopped (KeyboardInterrupt) at its first pause
+    point at or after ``t_stop``, where it saves one; returns that checkpoint, read back."""
+    from mjbridge import checkpoint
+
+    def stop(self, held, kind, t, wall, arrays):
+        if t >= t_stop:
+            self.save(kind, t, wall, arrays())
+            raise KeyboardInterrupt
+
+    with monkeypatch.context() as mp:
+        mp.setattr(checkpoint.Session, "pause_point", stop)
+        with checkpoint.session(sc, ck, math.inf, None), pytest.raises(KeyboardInterrupt):
+            simulate(sc)
+    return load(ck, kind, sc)
+
+
+def resumed_from(sc: Scenario, ck: Path) -> Result:
+    from mjbridge import checkpoint
+
+    with checkpoint.session(sc, None, math.inf, ck):
+        return simulate(sc)
+
+
+MUJOCO_LATERAL = ["--engine", "mujoco", "--walker"]
+
+
+@pytest.mark.parametrize("args,stops", [
+    ([*HEAVY, *MUJOCO_LATERAL, "hof", "--ramp", "4,1,4", "--duration", "6"], (2.0, 4.0)),
+    ([*MUJOCO_LATERAL, "hof-timing", "--span", "millennium-north", "--ramp", "3,1,2",
+      "--duration", "4"], (1.0,)),
+], ids=["hof ramp", "hof-timing crossing a span"])
+def test_mujoco_lateral_results_do_not_depend_on_where_they_pause(monkeypatch, tmp_path, args,
+                                                                   stops):
+    """The pendulum walkers on MuJoCo (mjbridge.mujoco.lateral) pause at every grid step:
+    stopped there and resumed, mid-run (the step's end prepared) and at an arrival (t = 4:
+    the next step prepared afresh), or crossing a span (the ties following the walkers'
+    places), each gives the uninterrupted result, array for array."""
+    sc = heavy_scenario(args)
+    whole = simulate(sc)
+    for t_stop in stops:
+        ck = tmp_path / f"{t_stop}.npz"
+        saved = stopped_at(monkeypatch, sc, ck, "mujoco-lateral", t_stop)
+        assert saved.t == pytest.approx(t_stop)
+        # the pause points' two kinds: the step start prepared, or (after an arrival) not
+        assert saved.arrays["loop_ints"][-1] == (0 if t_stop == 4.0 else 1)
+        assert_same(resumed_from(sc, ck), whole)
+
+
+def test_stopped_mujoco_lateral_run_resumes_bit_for_bit(tmp_path):
+    """hof's walkers arriving on a heavy deck on the MuJoCo engine: stopped by SIGINT, then
+    resumed in a fresh process (its freshly compiled model's feet, leg targets and warm start
+    from the checkpoint)."""
+    args = [*HEAVY, *MUJOCO_LATERAL, "hof", "--ramp", "4,1,5", "--duration", "8"]
+    stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
+
+
 def heavy_scenario(args: list[str]) -> Scenario:
     """The scenario ``mjbridge simulate ARGS`` runs (its checkpoint options are not part)."""
     from mjbridge.cli import build_parser, scenario_from_args
@@ -453,9 +533,7 @@ def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
     declares no state for them), individual walkers and a lateral walker model, and walkers
     crossing a span on the accurate engine, refuse --checkpoint before anything runs."""
     ck = str(tmp_path / "c.npz")
-    for extra in (["--engine", "mujoco", "--body", "jointed"],
-                  ["--engine", "mujoco", "--ramp", "2,2,10"],
-                  ["--walker", "hof", "--engine", "mujoco"],
+    for extra in (["--engine", "mujoco", "--ramp", "2,2,10"],
                   ["--span", "millennium-north", "--ramp", "2,2,10", "--engine", "accurate"]):
         assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
         err = capsys.readouterr().err

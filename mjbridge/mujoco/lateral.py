@@ -85,15 +85,17 @@ coordinates' relative difference scales as theta^2 as on the bridge
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import mujoco
 import numpy as np
 
+from mjbridge import checkpoint, runcontrol, surfaces
 from mjbridge import lateral as _deck
-from mjbridge import surfaces
 from mjbridge.crowd import lane_lines
 from mjbridge.errors import MjbridgeError, ScenarioError
 from mjbridge.lateral import DECK_SIZE, DeckRun, pass_departure, surface_vector
@@ -115,6 +117,12 @@ WALKER_FILE = "biped.xml"  # the point-mass body (the biped's); its forward slid
 WALKER_ROOT = "body"
 WALKER_HIP = "hip"
 WALKER_LATERAL, WALKER_FORWARD, WALKER_VERTICAL = "x", "y", "z"
+# Checkpoints (:func:`integrate`): the engine path's name, MuJoCo's state kept (everything
+# mj_step integrates from: the physics, equality switches, the solver's warm start) and the
+# model arrays a run writes (feet, leg targets and a span's tie constants, tie coefficients).
+CHECKPOINT_KIND = "mujoco-lateral"
+INTEGRATION = mujoco.mjtState.mjSTATE_INTEGRATION
+_MODEL_ARRAYS = ("site_pos", "eq_data", "wrap_prm")
 
 
 def prefix(i: int) -> str:
@@ -569,6 +577,46 @@ class LateralCrowd:
         self.prepare()
         self.advance(t1)
 
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """The crowd's state between two steps of :func:`integrate` (after its last
+        ``mj_forward``): MuJoCo's integration state, the accelerations (to check the
+        restore), the model arrays a run writes, the feet, who is on the deck, the last
+        velocity bias and a span's tie coefficients."""
+        m, d = self.m, self.d
+        state = np.empty(mujoco.mj_stateSize(m, INTEGRATION))
+        mujoco.mj_getState(m, d, state, INTEGRATION)
+        out = {"mj_state": state, "mj_timestep": np.array(float(m.opt.timestep)),
+               "mj_qacc": d.qacc.copy(), "crowd_foot": self.foot, "crowd_active": self.active,
+               "crowd_bias_set": np.array(self.bias_prev is not None),
+               "crowd_bias_prev": (np.zeros(self.n) if self.bias_prev is None
+                                   else self.bias_prev)}
+        out.update({f"mj_{a}": getattr(m, a) for a in _MODEL_ARRAYS})
+        if self.span is not None:
+            out["span_coef"] = self.span.coef
+        return out
+
+    def restore(self, loaded) -> None:
+        """Continue from :meth:`checkpoint`'s arrays (each checked against this crowd's):
+        MuJoCo's data then as it was, ``mj_forward`` run and checked to give the saved
+        accelerations bit for bit (what the next RK4 step starts from)."""
+        m, d = self.m, self.d
+        for a in _MODEL_ARRAYS:
+            cur = getattr(m, a)
+            cur[...] = loaded.array(f"mj_{a}", cur.shape, cur.dtype)
+        m.opt.timestep = float(loaded.array("mj_timestep", ()))
+        state = loaded.array("mj_state", (mujoco.mj_stateSize(m, INTEGRATION),), infinite=True)
+        mujoco.mj_setState(m, d, state, INTEGRATION)
+        self.foot[...] = loaded.array("crowd_foot", self.foot.shape)
+        self.active[...] = loaded.array("crowd_active", self.active.shape, bool)
+        bias = loaded.array("crowd_bias_prev", (self.n,)).copy()
+        self.bias_prev = bias if bool(loaded.array("crowd_bias_set", (), bool)) else None
+        if self.span is not None:
+            self.span.coef[...] = loaded.array("span_coef", self.span.coef.shape)
+        mujoco.mj_forward(m, d)
+        if not np.array_equal(d.qacc, loaded.array("mj_qacc", (m.nv,))):
+            raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (its "
+                                             "accelerations do not recur from its state)")
+
     def relocate(self, idx: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """Footfall of walkers ``idx``: feet to ``u`` (surface frame), each mass keeping its
         lateral position and velocity and put on its new leg's circle.
@@ -658,7 +706,8 @@ def integrate(crowd: LateralCrowd, event, slots: Slots, states: np.ndarray, para
               sample_interval: float, max_events_per_walker: float, *,
               arrive: np.ndarray | None = None, depart: np.ndarray | None = None,
               frozen: np.ndarray | None = None, leave_on_fall: bool = False,
-              depart_column: int = -1, unplaced: np.ndarray | None = None) -> MujocoRun:
+              depart_column: int = -1, unplaced: np.ndarray | None = None,
+              session: checkpoint.Session | None = None) -> MujocoRun:
     """Run the loaded ``crowd`` from t = 0 to ``duration``, footfalls by the model's ``event``.
 
     The controller layer around MuJoCo, on the analytic integrator's schedule
@@ -709,6 +758,10 @@ def integrate(crowd: LateralCrowd, event, slots: Slots, states: np.ndarray, para
             (``depart_column`` of the rows, -1: not); P groups: the first fall ends the run.
         unplaced: the walkers the load could not put on their legs (what
             :meth:`LateralCrowd.load` returned): they fall at t = 0.
+        session: the scenario's checkpoints (:mod:`mjbridge.checkpoint`, kind
+            :data:`CHECKPOINT_KIND`): the run resumes from one and pauses at every grid step's
+            start (every local of the loop is then an array saved, or rebuilt from MuJoCo's
+            state), where it saves them and stops on SIGINT or SIGTERM.
     """
     w = np.ascontiguousarray(states, dtype=np.float64).copy()
     p = np.array(params, dtype=np.float64, order="C")  # a copy: departures may pass on
@@ -814,124 +867,166 @@ def integrate(crowd: LateralCrowd, event, slots: Slots, states: np.ndarray, para
     def ends():  # (qdot, qddot, Q) of the modes at the state now (after mj_forward)
         return crowd.modes()[:, 1], crowd.mode_accelerations(), crowd.mode_forces()
 
-    crowd.prepare()
-    v0, a0, f0 = ends()
-    t = 0.0
-    s = 0
-    if unplaced is not None and len(unplaced):  # no leg reaches them: they fall at the start
-        if leave_on_fall:
-            fall(unplaced, t)
-        else:
-            fell = int(unplaced[0])
-    pending = None  # the last step's end state (v1, a1, f1) holds for the next step's start
-    for j in range(n_steps + 1):
-        if j % stride == 0 and s < n_samples:
-            sample(s, t, work, loss)
-            s += 1
-        if j == n_steps or fell is not None:  # (a fall at the start: its one sample)
-            break
-        t_grid = (j + 1) * h
-        while True:
-            te = min(t_grid, float(t_next.min())) if n else t_grid
-            while c_tog < toggles.size and toggles[c_tog] <= t:
-                c_tog += 1
-            if c_tog < toggles.size:
-                te = min(te, float(toggles[c_tog]))
-            if te > t:
-                if crowd.crossing:  # moving walkers' ties to their places at the midpoint
-                    carried += crowd.carry(0.5 * (t + te))
-                    pending = None
-                if pending is None:
-                    crowd.prepare()
-                    v0, a0, f0 = ends()
-                crowd.advance(te)
-                mj_steps += 1
-                hs, t = te - t, te
-                mujoco.mj_forward(crowd.m, crowd.d)  # the step's end, under its own targets
-                v1, a1, f1 = ends()
-                loss += float((hs * damping * (0.5 * (v0 * v0 + v1 * v1)
-                                               + hs * (v0 * a0 - v1 * a1) / 6.0)).sum())
-                work += float((0.5 * hs * (f0 * v0 + f1 * v1)).sum())
-                crowd.prepare()  # the next step's start (or the events' state)
-                v0, a0, f0 = ends()
-                pending = True
-                on = crowd.active
-                if on.any():
-                    ell = crowd.leg_lengths()[on]
-                    leg_error = max(leg_error, float(np.abs(ell - crowd.length[on]).max()))
-                    steady = crowd.steady_length(everyone, crowd.lean())[on]
-                    leg_deviation = max(leg_deviation, float(np.abs(ell - steady).max()))
-            due = np.flatnonzero(t_next <= t)
-            came = np.flatnonzero(~crowd.active & ~down & (arrive <= t) & (t < depart))
-            left = np.flatnonzero(crowd.active & (t >= depart))
-            if due.size or came.size or left.size:
-                sync_rows(np.union1d(np.union1d(due, came), left), t)
-                stepped = []
-                toppled = []
-                for i in due.tolist():
-                    deck[0] = t
-                    crowd.deck_under(i, t, deck)
-                    rec[:] = 0.0
-                    t_next[i] = event(w[i], p[i], deck, rec)
-                    if math.isnan(t_next[i]):  # the model's fall (its foot out of reach)
-                        if leave_on_fall:
-                            toppled.append(i)
-                        else:
-                            fell = i if fell is None else fell
-                    elif not t_next[i] > t:
-                        raise RuntimeError("a walker's event kernel scheduled its next event at "
-                                           "or before the present one")
-                    if rec[1] != 0.0:
-                        if n_fs >= cap:
-                            raise RuntimeError(f"footstep table full ({cap} rows)")
-                        steps[n_fs] = (t, i, rec[0])
-                        n_fs += 1
-                        if crowd.active[i] and t < depart[i] and i not in toppled:
-                            stepped.append(i)
-                if fell is not None:
-                    break
-                if toppled:
-                    fall(toppled, t)
-                    left = left[~down[left]]
-                    came = came[~down[came]]
-                    pending = None
-                if left.size:  # parked again; its row walks on on still ground
-                    arrival[left] -= crowd.walker_energy()[left]
-                    crowd.park(left)
-                    pending = None
-                if came.size:
-                    far = crowd.activate(came, w[came, slots.y], w[came, slots.yd],
-                                         w[came, slots.u])
-                    came = came[crowd.active[came]]
-                    arrival[came] += crowd.walker_energy()[came]
-                    pending = None
-                    if far.size:  # no leg reaches its mass: it falls as it steps on
-                        if not leave_on_fall:
-                            fell = int(far[0])
-                            break
-                        fall(far, t)
-                moved = np.array(stepped, dtype=np.int64)
-                if moved.size:
-                    done = crowd.relocate(moved, w[moved, slots.u])
-                    if done is None:  # a new foot beyond the (soft) leg's length: a fall too
-                        y, _, _ = crowd.sway()
-                        far = np.abs(y[moved] - w[moved, slots.u]) >= crowd.steady_length(
-                            moved, y[moved] - w[moved, slots.u])
-                        if not leave_on_fall:
-                            fell = int(moved[np.flatnonzero(far)[0]])
-                            break
-                        fall(moved[far], t)
-                        moved = moved[~far]
-                        done = (crowd.relocate(moved, w[moved, slots.u]) if moved.size
-                                else np.zeros(0))
-                    relocation[moved] += done
-                    pending = None  # the accelerations jumped: the next step starts afresh
-            if t >= t_grid:
+    # The loop's state at a pause point (the start of grid step j): arrays written in place,
+    # and its scalars (the ints and the floats).
+    arrays = {"rows": w, "params": p, "t_next": t_next, "depart": depart, "t_row": t_row,
+              "fallen": fallen, "down": down, "relocation": relocation, "arrival": arrival}
+    samples = {"ts": ts, "xs": xs, "vs": vs, "fs": fs, "works": works, "losses": losses,
+               "energy": energy, "modal": modal, "qs": qs, "ws": ws, "zs": zs, "zds": zds}
+
+    def saved(j, s, n_fs, c_tog, mj_steps, pending, t, work, loss, leg_error, leg_deviation,
+              carried):
+        return {**arrays, **crowd.checkpoint(), **{k: v[:s] for k, v in samples.items()},
+                "steps": steps[:n_fs],
+                "loop_ints": np.array([j, s, n_fs, c_tog, mj_steps, pending is not None],
+                                      dtype=np.int64),
+                "loop_floats": np.array([t, work, loss, leg_error, leg_deviation, carried])}
+
+    j0 = 0
+    wall0 = 0.0
+    if session is not None and session.resume is not None:
+        loaded = session.loaded(CHECKPOINT_KIND)
+        for name, cur in arrays.items():  # departures and event times may be infinite
+            cur[...] = loaded.array(name, cur.shape, cur.dtype, infinite=True)
+        ints = loaded.array("loop_ints", (6,), np.int64).tolist()
+        j0, s, n_fs, c_tog, mj_steps, pend = ints
+        t, work, loss, leg_error, leg_deviation, carried = loaded.array(
+            "loop_floats", (6,)).tolist()
+        if not (0 < j0 <= n_steps and 0 < s <= n_samples and 0 <= n_fs <= cap
+                and 0 <= c_tog <= toggles.size and t == loaded.t):
+            raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (counters)")
+        for name, cur in samples.items():
+            cur[:s] = loaded.array(name, (s, *cur.shape[1:]), cur.dtype)
+        steps[:n_fs] = loaded.array("steps", (n_fs, 3))
+        crowd.restore(loaded)
+        v0, a0, f0 = ends()  # (the last mj_forward's, as when it paused)
+        pending = True if pend else None
+        wall0 = loaded.wall_seconds
+    else:
+        crowd.prepare()
+        v0, a0, f0 = ends()
+        t = 0.0
+        s = 0
+        if unplaced is not None and len(unplaced):  # no leg reaches them: they fall at the start
+            if leave_on_fall:
+                fall(unplaced, t)
+            else:
+                fell = int(unplaced[0])
+        pending = None  # the last step's end state (v1, a1, f1) holds for the next step's start
+    saving = session is not None and session.path is not None
+    with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
+        for j in range(j0, n_steps + 1):
+            if held is not None and j > j0:
+                session.pause_point(held, CHECKPOINT_KIND, t, wall0 + time.perf_counter() - start,
+                                    partial(saved, j, s, n_fs, c_tog, mj_steps, pending, t, work,
+                                            loss, leg_error, leg_deviation, carried))
+            if j % stride == 0 and s < n_samples:
+                sample(s, t, work, loss)
+                s += 1
+            if j == n_steps or fell is not None:  # (a fall at the start: its one sample)
                 break
-        if fell is not None:  # the run stops at the fall (as the analytic integrator's)
-            break
-        t = t_grid
-    wall = time.perf_counter() - start
+            t_grid = (j + 1) * h
+            while True:
+                te = min(t_grid, float(t_next.min())) if n else t_grid
+                while c_tog < toggles.size and toggles[c_tog] <= t:
+                    c_tog += 1
+                if c_tog < toggles.size:
+                    te = min(te, float(toggles[c_tog]))
+                if te > t:
+                    if crowd.crossing:  # moving walkers' ties to their places at the midpoint
+                        carried += crowd.carry(0.5 * (t + te))
+                        pending = None
+                    if pending is None:
+                        crowd.prepare()
+                        v0, a0, f0 = ends()
+                    crowd.advance(te)
+                    mj_steps += 1
+                    hs, t = te - t, te
+                    mujoco.mj_forward(crowd.m, crowd.d)  # the step's end, under its own targets
+                    v1, a1, f1 = ends()
+                    loss += float((hs * damping * (0.5 * (v0 * v0 + v1 * v1)
+                                                   + hs * (v0 * a0 - v1 * a1) / 6.0)).sum())
+                    work += float((0.5 * hs * (f0 * v0 + f1 * v1)).sum())
+                    crowd.prepare()  # the next step's start (or the events' state)
+                    v0, a0, f0 = ends()
+                    pending = True
+                    on = crowd.active
+                    if on.any():
+                        ell = crowd.leg_lengths()[on]
+                        leg_error = max(leg_error, float(np.abs(ell - crowd.length[on]).max()))
+                        steady = crowd.steady_length(everyone, crowd.lean())[on]
+                        leg_deviation = max(leg_deviation, float(np.abs(ell - steady).max()))
+                due = np.flatnonzero(t_next <= t)
+                came = np.flatnonzero(~crowd.active & ~down & (arrive <= t) & (t < depart))
+                left = np.flatnonzero(crowd.active & (t >= depart))
+                if due.size or came.size or left.size:
+                    sync_rows(np.union1d(np.union1d(due, came), left), t)
+                    stepped = []
+                    toppled = []
+                    for i in due.tolist():
+                        deck[0] = t
+                        crowd.deck_under(i, t, deck)
+                        rec[:] = 0.0
+                        t_next[i] = event(w[i], p[i], deck, rec)
+                        if math.isnan(t_next[i]):  # the model's fall (its foot out of reach)
+                            if leave_on_fall:
+                                toppled.append(i)
+                            else:
+                                fell = i if fell is None else fell
+                        elif not t_next[i] > t:
+                            raise RuntimeError("a walker's event kernel scheduled its next "
+                                               "event at or before the present one")
+                        if rec[1] != 0.0:
+                            if n_fs >= cap:
+                                raise RuntimeError(f"footstep table full ({cap} rows)")
+                            steps[n_fs] = (t, i, rec[0])
+                            n_fs += 1
+                            if crowd.active[i] and t < depart[i] and i not in toppled:
+                                stepped.append(i)
+                    if fell is not None:
+                        break
+                    if toppled:
+                        fall(toppled, t)
+                        left = left[~down[left]]
+                        came = came[~down[came]]
+                        pending = None
+                    if left.size:  # parked again; its row walks on on still ground
+                        arrival[left] -= crowd.walker_energy()[left]
+                        crowd.park(left)
+                        pending = None
+                    if came.size:
+                        far = crowd.activate(came, w[came, slots.y], w[came, slots.yd],
+                                             w[came, slots.u])
+                        came = came[crowd.active[came]]
+                        arrival[came] += crowd.walker_energy()[came]
+                        pending = None
+                        if far.size:  # no leg reaches its mass: it falls as it steps on
+                            if not leave_on_fall:
+                                fell = int(far[0])
+                                break
+                            fall(far, t)
+                    moved = np.array(stepped, dtype=np.int64)
+                    if moved.size:
+                        done = crowd.relocate(moved, w[moved, slots.u])
+                        if done is None:  # a new foot beyond the (soft) leg's length: a fall too
+                            y, _, _ = crowd.sway()
+                            far = np.abs(y[moved] - w[moved, slots.u]) >= crowd.steady_length(
+                                moved, y[moved] - w[moved, slots.u])
+                            if not leave_on_fall:
+                                fell = int(moved[np.flatnonzero(far)[0]])
+                                break
+                            fall(moved[far], t)
+                            moved = moved[~far]
+                            done = (crowd.relocate(moved, w[moved, slots.u]) if moved.size
+                                    else np.zeros(0))
+                        relocation[moved] += done
+                        pending = None  # the accelerations jumped: the next step starts afresh
+                if t >= t_grid:
+                    break
+            if fell is not None:  # the run stops at the fall (as the analytic integrator's)
+                break
+            t = t_grid
+    wall = wall0 + time.perf_counter() - start
     sync_rows(slice(None), t)
     x_end, v_end = crowd.deck()
     final_energy = crowd.energy()
@@ -1010,7 +1105,8 @@ def simulate(model, scenario: Scenario, *, progress: bool = False):
                     model._max_steps(scenario.walker.params, scenario.run.duration),
                     arrive=arrive, depart=depart, frozen=rows[:, _hof.P_FREEZE] != 0.0,
                     leave_on_fall=scheduled,
-                    depart_column=-1 if on_span else _hof.P_DEPART, unplaced=unplaced)
+                    depart_column=-1 if on_span else _hof.P_DEPART, unplaced=unplaced,
+                    session=checkpoint.session_for(scenario))
     run = out.run
     s = run.states
     p = scenario.walker.params
