@@ -67,11 +67,7 @@ def check_checkpoints(scenario: Scenario) -> str:
         return "analytic-deck"
     if scenario.walkers.enabled:
         if scenario.surface.kind == "span":
-            if run.engine == "accurate":
-                raise unsupported("walkers crossing a span on the accurate engine (its "
-                                  "solve_ivp stretches have no pause point; the analytic "
-                                  "engine's crossing checkpoints)")
-            return "analytic-crossing"
+            return f"{run.engine}-crossing"
         return "analytic-individual"
     return f"{run.engine}-crowd"
 

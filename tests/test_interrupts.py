@@ -218,10 +218,10 @@ def _kind(args: list[str]) -> str:
         return "mujoco-lateral" if "--walker" in args else "mujoco-crowd"
     if "--walker" in args:
         return "analytic-deck"
+    if "--span" in args and "--ramp" in args:
+        return "accurate-crossing" if "accurate" in args else "analytic-crossing"
     if "accurate" in args:
         return "accurate-crowd"
-    if "--span" in args and "--ramp" in args:
-        return "analytic-crossing"
     return "analytic-individual" if "--individual" in args or "--ramp" in args \
         else "analytic-crowd"
 
@@ -314,6 +314,47 @@ def test_a_crossing_stopped_after_crossings_and_a_fall_resumes_bit_for_bit(
     assert crossed and saved.arrays["crossed"][:, 0].tolist() == crossed
     fell = [f.biped for f in whole.falls if f.time < saved.t]
     assert fell == [12] and saved.arrays["fall_biped"].tolist() == fell
+
+
+ACCURATE_CROSSING = ["--span", "millennium-north", "--engine", "accurate", "--ramp"]
+
+
+def test_stopped_accurate_crossing_resumes_bit_for_bit(tmp_path):
+    """Walkers crossing the north span on the accurate engine (paused inside its stretches):
+    stopped by SIGTERM, then resumed."""
+    args = [*ACCURATE_CROSSING, "3,1,4", "--duration", "20"]
+    stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
+
+
+def test_accurate_crossing_does_not_depend_on_where_it_pauses(monkeypatch, tmp_path):
+    """The accurate engine's crossing pauses inside its stretches (at events,
+    mjbridge.analytic.accurate.PAUSE_S): pausing at every event and never give the same result,
+    array for array, and so does a run stopped inside a stretch (its end and the walkers'
+    extra work kept) or between two, and resumed."""
+    from mjbridge.analytic import accurate
+
+    sc = heavy_scenario([*ACCURATE_CROSSING, "2,1,2", "--duration", "6"])
+    monkeypatch.setattr(accurate, "PAUSE_S", math.inf)
+    never = simulate(sc)
+    monkeypatch.setattr(accurate, "PAUSE_S", 0.0)
+    statuses = []
+    advance = accurate.advance_accurate
+
+    def counted(*args, **kwargs):
+        out = advance(*args, **kwargs)
+        statuses.append(out[0])
+        return out
+
+    monkeypatch.setattr(accurate, "advance_accurate", counted)
+    every = simulate(sc)
+    assert statuses.count(accurate.core.ST_PAUSED) > never.stats["footsteps"]
+    assert_same(every, never)
+    for t_stop, within in ((1.0, True), (4.0, False)):  # (stretches end at t = 2, 4)
+        ck = tmp_path / f"{t_stop}.npz"
+        saved = stopped_at(monkeypatch, sc, ck, "accurate-crossing", t_stop)
+        assert math.isnan(saved.arrays["stretch"][0]) != within
+        assert (saved.arrays["deck_extra_work"].shape[0] > 0) == within
+        assert_same(resumed_from(sc, ck), never)
 
 
 MUJOCO_GROUPS = ["--engine", "mujoco", "--pedestrians", "40", "--groups", "4"]
@@ -533,8 +574,7 @@ def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
     declares no state for them), individual walkers and a lateral walker model, and walkers
     crossing a span on the accurate engine, refuse --checkpoint before anything runs."""
     ck = str(tmp_path / "c.npz")
-    for extra in (["--engine", "mujoco", "--ramp", "2,2,10"],
-                  ["--span", "millennium-north", "--ramp", "2,2,10", "--engine", "accurate"]):
+    for extra in (["--engine", "mujoco", "--ramp", "2,2,10"],):
         assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
         err = capsys.readouterr().err
         assert "not available" in err and err.count("\n") == 1

@@ -255,9 +255,12 @@ class AccurateEngine(Engine):
             return super().simulate_individual(scenario, progress=progress)
         return simulate_crossing(scenario, progress=progress, accurate=self)
 
-    def advance_to(self, model: CrowdModel, state: CrowdState, t_stop: float, rec: Recorder):
-        """:func:`advance_accurate` at this engine's tolerances (the crossing's accurate path)."""
-        return advance_accurate(model, state, t_stop, rec, rtol=self.rtol, atol=self.atol)
+    def advance_to(self, model: CrowdModel, state: CrowdState, t_stop: float, rec: Recorder,
+                   *, pause: bool = False):
+        """:func:`advance_accurate` at this engine's tolerances (the crossing's accurate path);
+        ``pause``: returning ``ST_PAUSED`` at the first event after :data:`PAUSE_S`."""
+        return advance_accurate(model, state, t_stop, rec, rtol=self.rtol, atol=self.atol,
+                                pause_after=PAUSE_S if pause else None)
 
 
 ACCURATE = AccurateEngine()

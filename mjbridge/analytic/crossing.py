@@ -24,8 +24,12 @@ couplings of :mod:`mjbridge.analytic.engine`, by the rule of
 
 The loop's pause points (:mod:`mjbridge.runcontrol`, :mod:`mjbridge.checkpoint`) are the ends
 of these stretches: each stretch starts afresh from the walkers, the modes and the schedule, so
-a run saved there and resumed goes on bit for bit (the fast path only; the accurate path's
-``solve_ivp`` stretches run to their end, so it does not checkpoint).
+a run saved there and resumed goes on bit for bit. The accurate path also pauses inside a
+stretch, at its first event after :data:`mjbridge.analytic.accurate.PAUSE_S` of wall time
+(every segment between two events is its own ``solve_ivp`` call to the stretch's end): the
+walkers are put back as at a stretch's end, and the stretch then goes on from them to the
+same end, their heel-strike work on the other legs carried over, so where it paused does not
+change the result.
 """
 
 from __future__ import annotations
@@ -151,7 +155,7 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
         engine, mode = accurate.name, "exact"
 
         def advance(model, state, t_stop, h, log):
-            status, fall = accurate.advance_to(model, state, t_stop, log)
+            status, fall = accurate.advance_to(model, state, t_stop, log, pause=True)
             return status, [] if fall is None else [fall]
     else:
         engine = "analytic"
@@ -184,13 +188,18 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
     falls: list[Fall] = []
     departed: list[list[float]] = []
     samples = (log.t, body_s, foot_s, plan_s, armed_s, modes_s)
-    session = checkpoint.session_for(scenario) if accurate is None else None
+    session = checkpoint.session_for(scenario)
+    kind = CHECKPOINT_KIND if accurate is None else ACCURATE_KIND
     t = 0.0
     wall0 = 0.0
+    # A stretch paused before its end (the accurate path): its end (else NaN), and the walkers'
+    # work of the other legs' heel strikes since their own (CrowdState.extra_work) then.
+    stretch = np.full(1, math.nan)
+    extra = np.zeros((0, 2))
     if session is not None and session.resume is not None:
-        t, wall0, q, walkers = _restore(session.loaded(CHECKPOINT_KIND), q, schedule, falls,
-                                        departed, samples, log)
-        ids, body, foot, plan, armed, t_hs = walkers
+        t, wall0, q, walkers = _restore(session.loaded(kind), q, schedule, falls, departed,
+                                        samples, log, stretch)
+        ids, body, foot, plan, armed, t_hs, extra = walkers
     saving = session is not None and session.path is not None
     bar = None
     if progress:
@@ -205,39 +214,45 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
     try:
         with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
             while True:
-                came, gone = schedule.due(t)
-                for k in came:
-                    y_now = np.concatenate([q[:2], np.zeros(NB * (ids.size + 1)), q[2:]])
-                    x_deck, _ = span_surface.span_deck(surf, y_now, float(template.foot[k, 1]),
-                                                       2 + NB * (ids.size + 1))
-                    b, f, pl, a, th = arrival_state(model, template, k, t, float(x_deck))
-                    ids = np.append(ids, k)
-                    body = np.vstack([body, b])
-                    foot = np.vstack([foot, f])
-                    plan = np.vstack([plan, pl])
-                    armed = np.append(armed, a)
-                    t_hs = np.append(t_hs, th)
-                for k in gone:
-                    keep(ids != k)
-                past = foot[:, 1] > length
-                for k in ids[past]:  # across: off the span at its far end
-                    schedule.fell(int(k))
-                    departed.append([int(k), t])
-                keep(~past)
-                if t >= duration - 1e-9 * h:
-                    break
-                t_stop = min(schedule.next_stop(duration), grid_time(t + CHECK, h))
+                if math.isnan(stretch[0]):
+                    came, gone = schedule.due(t)
+                    for k in came:
+                        y_now = np.concatenate([q[:2], np.zeros(NB * (ids.size + 1)), q[2:]])
+                        x_deck, _ = span_surface.span_deck(
+                            surf, y_now, float(template.foot[k, 1]), 2 + NB * (ids.size + 1))
+                        b, f, pl, a, th = arrival_state(model, template, k, t, float(x_deck))
+                        ids = np.append(ids, k)
+                        body = np.vstack([body, b])
+                        foot = np.vstack([foot, f])
+                        plan = np.vstack([plan, pl])
+                        armed = np.append(armed, a)
+                        t_hs = np.append(t_hs, th)
+                    for k in gone:
+                        keep(ids != k)
+                    past = foot[:, 1] > length
+                    for k in ids[past]:  # across: off the span at its far end
+                        schedule.fell(int(k))
+                        departed.append([int(k), t])
+                    keep(~past)
+                    if t >= duration - 1e-9 * h:
+                        break
+                    t_stop = min(schedule.next_stop(duration), grid_time(t + CHECK, h))
+                else:  # a paused stretch goes on to its end
+                    t_stop = float(stretch[0])
                 n = ids.size
                 end = 2 + NB * n
                 sub = CrowdModel(model.mass[ids], model.line_x[ids], model.gait[ids], surf,
                                  model.ctrl, [model.gaits[i] for i in ids])
                 state = CrowdState(t, np.concatenate([q[:2], body.ravel(), q[2:]]), foot, plan,
-                                   armed, t_hs)
+                                   armed, t_hs, None if math.isnan(stretch[0]) else extra)
                 log.on_deck(n, state.y.size)
                 k0, r0 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
                 status, fell = advance(sub, state, t_stop, h, log)
                 t, y, foot, plan, armed, t_hs = (state.t, state.y, state.foot, state.plan,
                                                  state.armed, state.t_hs)
+                paused = status == core.ST_PAUSED
+                stretch[0] = t_stop if paused else math.nan
+                extra = state.extra_work if paused else np.zeros((0, 2))
                 k1, r1 = int(ctr[core.CT_SAMPLE]), int(ctr[core.CT_STEPS])
                 body_s[k0:k1, ids] = log.y[k0:k1, 2:end].reshape(k1 - k0, n, NB)
                 foot_s[k0:k1, ids] = log.foot[k0:k1]
@@ -261,9 +276,9 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
                     bar.refresh()
                 if held is not None:
                     session.pause_point(
-                        held, CHECKPOINT_KIND, t, wall0 + time.perf_counter() - start,
-                        partial(_checkpoint, t, q, (ids, body, foot, plan, armed, t_hs),
-                                schedule, falls, departed, samples, log))
+                        held, kind, t, wall0 + time.perf_counter() - start,
+                        partial(_checkpoint, t, q, (ids, body, foot, plan, armed, t_hs, extra),
+                                schedule, falls, departed, samples, log, stretch))
     finally:
         if bar is not None:
             bar.close()
@@ -309,20 +324,24 @@ def simulate_crossing(scenario: Scenario, *, progress: bool = False,
 
 
 CHECKPOINT_KIND = "analytic-crossing"
+ACCURATE_KIND = "accurate-crossing"
 _WALKERS = (("ids", 0, np.int64), ("body", NB, np.float64), ("foot", 2, np.float64),
-            ("plan", 3, np.float64), ("armed", 0, np.int64), ("t_hs", 0, np.float64))
+            ("plan", 3, np.float64), ("armed", 0, np.int64), ("t_hs", 0, np.float64),
+            ("extra_work", 2, np.float64))
 _SAMPLES = ("t", "body", "foot", "plan", "armed", "modes")
 
 
-def _checkpoint(t, q, walkers, schedule, falls, departed, samples, log) -> dict[str, np.ndarray]:
-    """The arrays of a crossing run between two stretches: the modes (and dampers) ``q``, the
-    walkers on the deck, the schedule, the falls and crossings so far, the samples and the
+def _checkpoint(t, q, walkers, schedule, falls, departed, samples, log,
+                stretch) -> dict[str, np.ndarray]:
+    """The arrays of a crossing run between two stretches, or in a paused one (``stretch``: its
+    end, else NaN; the walkers' extra work then, else none): the modes (and dampers) ``q``,
+    the walkers on the deck, the schedule, the falls and crossings so far, the samples and the
     footstep log."""
     k, n = int(log.ctr[core.CT_SAMPLE]), int(log.ctr[core.CT_STEPS])
     out = {f"deck_{name}": a for (name, _, _), a in zip(_WALKERS, walkers, strict=True)}
     out.update({f"samp_{name}": a[:k] for name, a in zip(_SAMPLES, samples, strict=True)})
     out.update(
-        t=np.array(t), q=q, steps=log.steps[:n], ctr=log.ctr,
+        t=np.array(t), q=q, steps=log.steps[:n], ctr=log.ctr, stretch=stretch,
         schedule=np.array([schedule.next_arrival, schedule.next_departure]),
         queue=np.array(schedule.queue, dtype=np.int64),
         departed=np.array(schedule.departed, dtype=float).reshape(-1, 2),
@@ -340,10 +359,10 @@ def _walker_list(loaded, name, p):
     return [[int(a), float(b)] for a, b in pairs]
 
 
-def _restore(loaded, q, schedule, falls, departed, samples, log):
+def _restore(loaded, q, schedule, falls, departed, samples, log, stretch):
     """Put a checkpoint (:func:`_checkpoint`) back into the run's schedule, falls, crossings,
-    samples and log; returns the time, the wall time so far, the modes and the walkers on the
-    deck."""
+    samples, log and paused stretch; returns the time, the wall time so far, the modes and the
+    walkers on the deck."""
     p = schedule.arrive_at.size
     c = loaded.array("ctr", log.ctr.shape, log.ctr.dtype)
     k, n = int(c[core.CT_SAMPLE]), int(c[core.CT_STEPS])
@@ -353,7 +372,10 @@ def _restore(loaded, q, schedule, falls, departed, samples, log):
     m = ids.size
     if m > p or np.any((ids < 0) | (ids >= p)) or np.unique(ids).size != m:
         raise checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (walkers)")
-    walkers = [ids] + [loaded.array(f"deck_{name}", (m, size) if size else (m,), dtype,
+    stretch[:] = loaded.array("stretch", (1,))
+    within = not math.isnan(stretch[0])  # (the extra work is kept only within a stretch)
+    walkers = [ids] + [loaded.array(f"deck_{name}", (m if within or name != "extra_work" else 0,
+                                                     size) if size else (m,), dtype,
                                     infinite=name == "t_hs")
                        for name, size, dtype in _WALKERS[1:]]
     for name, cur in zip(_SAMPLES, samples, strict=True):
