@@ -53,13 +53,10 @@ def check_checkpoints(scenario: Scenario) -> str:
     if run.engine == "mujoco":
         if scenario.walker.model != "biped":  # the pendulum walkers (mjbridge.mujoco.lateral)
             return "mujoco-lateral"
-        if scenario.walkers.enabled:
-            raise unsupported("individual walkers on the mujoco engine (each arrival, departure "
-                              "and fall rebuilds the crowd; its P-group bipeds checkpoint)")
         refusal = get_engine(run.engine).checkpoint_refusal(scenario)
         if refusal is not None:
             raise unsupported(refusal)
-        return "mujoco-crowd"
+        return "mujoco-individual" if scenario.walkers.enabled else "mujoco-crowd"
     if run.engine not in ("analytic", "accurate"):
         raise unsupported(f"the {run.engine} engine (the analytic, accurate and mujoco engines' "
                           "runs checkpoint)")

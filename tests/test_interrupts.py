@@ -215,7 +215,9 @@ def stop_and_resume(tmp_path: Path, args: list[str], sig: int, reference: Scenar
 
 def _kind(args: list[str]) -> str:
     if "mujoco" in args:
-        return "mujoco-lateral" if "--walker" in args else "mujoco-crowd"
+        if "--walker" in args:
+            return "mujoco-lateral"
+        return "mujoco-individual" if "--ramp" in args else "mujoco-crowd"
     if "--walker" in args:
         return "analytic-deck"
     if "--span" in args and "--ramp" in args:
@@ -508,6 +510,46 @@ def test_stopped_mujoco_lateral_run_resumes_bit_for_bit(tmp_path):
     stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
 
 
+MUJOCO_RAMP = [*HEAVY, "--engine", "mujoco", "--ramp"]
+
+
+def test_stopped_mujoco_individual_run_resumes_bit_for_bit(tmp_path):
+    """Individual walkers arriving on the MuJoCo engine (each arrival rebuilds the crowd;
+    paused at samples inside the stretches between rebuilds): stopped by SIGTERM, then
+    resumed in a fresh process."""
+    args = [*MUJOCO_RAMP, "2,2,10", "--duration", "40"]
+    stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
+
+
+@pytest.mark.parametrize("body,args,stops", [
+    ("point-mass", ["2,2,4", "--duration", "8"], (1.0, 5.0, 7.0)),
+    ("pelvis", ["2,2,2", "--duration", "4"], (3.0,)),
+])
+def test_mujoco_individual_results_do_not_depend_on_where_they_pause(monkeypatch, tmp_path,
+                                                                      body, args, stops):
+    """Individual walkers on the MuJoCo engine paused at every sample and checkpointed at
+    every pause, and never paused: the same result, array for array; so is a run stopped
+    before the rebuild at t = 4, at the new deck's first pause (t = 5) or later, and resumed;
+    for a body model (its joints' samples, its runtime's state and the state its deck was
+    opened with) too."""
+    from mjbridge.mujoco import engine
+
+    args = [*MUJOCO_RAMP, *args, "--body", body]
+    sc = heavy_scenario(args)
+    monkeypatch.setattr(engine, "PAUSE_S", math.inf)
+    never = simulate(sc)
+    assert never.stats["rebuilds"] == 2
+    monkeypatch.setattr(engine, "PAUSE_S", 0.0)
+    out, ck = tmp_path / "r.npz", tmp_path / "c.npz"
+    assert main(["simulate", *args, "--no-progress", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1e-9", "--out", str(out)]) == 0
+    assert_same(never, Result.load(out))
+    for t_stop in stops:
+        saved = stopped_at(monkeypatch, sc, ck, "mujoco-individual", t_stop)
+        assert saved.t == pytest.approx(t_stop)
+        assert_same(resumed_from(sc, ck), never)
+
+
 def heavy_scenario(args: list[str]) -> Scenario:
     """The scenario ``mjbridge simulate ARGS`` runs (its checkpoint options are not part)."""
     from mjbridge.cli import build_parser, scenario_from_args
@@ -569,15 +611,20 @@ def test_damaged_or_foreign_checkpoints_are_refused(tmp_path, capsys):
         assert err.count("\n") == 1 and err.startswith("mjbridge: error:"), err
 
 
-def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
-    """No silent run without checkpoints: on the MuJoCo engine the jointed body (its runtime
-    declares no state for them), individual walkers and a lateral walker model, and walkers
-    crossing a span on the accurate engine, refuse --checkpoint before anything runs."""
+def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys, monkeypatch):
+    """No silent run without checkpoints: every engine path of ``simulate`` checkpoints, but a
+    MuJoCo body model whose runtime does not declare its state between steps
+    (``CHECKPOINTED``, :func:`mjbridge.mujoco.bodies.checkpointed`) cannot, as P groups or as
+    individual walkers: it refuses --checkpoint in one line before anything runs."""
+    from mjbridge.mujoco import body_jointed
+
+    monkeypatch.delattr(body_jointed.JointedRuntime, "CHECKPOINTED")
     ck = str(tmp_path / "c.npz")
-    for extra in (["--engine", "mujoco", "--ramp", "2,2,10"],):
-        assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
+    for extra in (["--body", "jointed"], ["--body", "jointed", "--ramp", "2,2,10"]):
+        assert main(["simulate", "--duration", "5", "--engine", "mujoco", *extra,
+                     "--checkpoint", ck]) == 2
         err = capsys.readouterr().err
-        assert "not available" in err and err.count("\n") == 1
+        assert "not available" in err and "not declared" in err and err.count("\n") == 1
     assert not Path(ck).exists()
 
 

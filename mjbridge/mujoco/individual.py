@@ -37,10 +37,19 @@ at every heel strike, :mod:`mjbridge.mujoco.span`) and leaves at the first check
 ``CHECK`` time units) after its stance foot has passed the far end, a rebuild like a departure
 (``stats["crossed"]``); the modes 2..K ride after the walkers in every state carried across a
 rebuild, and the result holds ``modes`` with ``bridge_x`` at mid-span.
+
+**Checkpoints** (:mod:`mjbridge.checkpoint`): a run of the scenario's own walkers that saves them
+pauses inside its stretches between rebuilds at samples (:meth:`.engine.Runner.advance`), where
+it saves the deck's crowd as a P-group run does (:meth:`.engine.Crowd.checkpoint`), the state it
+was opened with, the samples and footsteps so far, the schedule, the falls and the stretch's
+stop (:func:`_checkpoint`); resumed, the deck is opened again from that state and the crowd's
+checkpoint put back (:func:`_restore`), and the stretch goes on to its stop.
 """
 
 from __future__ import annotations
 
+import contextlib
+import json
 import math
 import time
 from dataclasses import replace
@@ -48,7 +57,7 @@ from dataclasses import replace
 import numpy as np
 from tqdm import tqdm
 
-from mjbridge import core, surfaces
+from mjbridge import checkpoint, core, runcontrol, surfaces
 from mjbridge.core import CrowdModel, CrowdState, Recorder
 from mjbridge.crowd import (
     CHECK,
@@ -161,11 +170,22 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         scenario: what to run (``run.body`` the point-mass biped).
         progress: a progress bar on stderr.
         model, state, arrivals: walkers, their state at their arrival (times from it; the
-            bridge's from t = 0) and arrival times, instead of the scenario's draws.
+            bridge's from t = 0) and arrival times, instead of the scenario's draws (such a run
+            does not checkpoint).
 
     Returns:
         The analytic engine's :class:`~mjbridge.result.Result` layout, ``engine="mujoco"``.
     """
+    session = checkpoint.session_for(scenario) if model is None else None
+    saving = session is not None and session.path is not None
+    with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
+        return _run(scenario, progress, model, state, arrivals, session, held)
+
+
+def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
+         state: CrowdState | None, arrivals: np.ndarray | None, session, held) -> Result:
+    """:func:`simulate_individual` with its checkpoint ``session`` (or None) and ``held``, the
+    signals held back to its pause points while it saves (else None)."""
     check_individual(scenario)
     h = scenario.run.timestep
     duration = scenario.run.duration
@@ -202,6 +222,22 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
                    disable=None)
     start = time.perf_counter()
     t = 0.0
+
+    def pause_at(t_stop):  # a pause point in a stretch (at a sample): checkpoints, signals
+        session.pause_point(held, CHECKPOINT_KIND, float(crowd.d.time),
+                            wall0 + time.perf_counter() - start,
+                            lambda: _checkpoint(crowd, rec, deck, out, schedule, ids, falls,
+                                                crossed, counts, rebuilds, stats_of, k0, t_stop))
+
+    wall0 = 0.0
+    if session is not None and session.resume is not None:
+        (crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, wall0) = _restore(
+            session.loaded(CHECKPOINT_KIND), scenario, model, out, schedule, falls, crossed,
+            counts, stats_of)
+        status = _advance(runner, t_stop, held, pause_at)  # the stretch goes on to its stop
+        t = float(crowd.d.time)
+        if status != core.ST_FELL:
+            runner.fall = None
     while True:
         off: set[int] = set()
         if runner is not None and runner.fall is not None:
@@ -249,14 +285,14 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
             t_stop = min(t_stop, grid_time(t + CHECK, h))
         if progress:
             t_stop = min(t_stop, grid_time(t + max(duration / 50.0, 20.0), h))
-        status = runner.advance(t_stop)
+        status = _advance(runner, t_stop, held, pause_at)
         t = float(crowd.d.time)
         if status != core.ST_FELL:
             runner.fall = None
         if bar is not None:
             bar.n = round(t)
             bar.refresh()
-    wall = time.perf_counter() - start
+    wall = wall0 + time.perf_counter() - start
     if bar is not None:
         bar.close()
     ids_arr = np.array(ids, dtype=np.int64)
@@ -371,3 +407,115 @@ def _rebuilt(model: CrowdModel, template: CrowdState, deck: CrowdState, keep: li
         for i, k in enumerate(came, start=len(keep)):
             internal[i] = template.body[k]
     return CrowdState(t, y, foot, plan, armed, t_hs, extra, internal)
+
+
+# ------------------------------------------------------------------------------ checkpoints
+CHECKPOINT_KIND = "mujoco-individual"
+_DECK = ("y", "foot", "plan", "armed", "t_hs", "extra_work")
+_OUT = ("t", "y", "foot", "plan", "armed", "joint_pos", "joint_vel", "joint_force")
+
+
+def _advance(runner: eng.Runner, t_stop: float, held, pause_at) -> int:
+    """``runner.advance(t_stop)``; while the run saves checkpoints (``held``) it pauses at
+    samples (which changes nothing, :meth:`.engine.Runner.advance`) for ``pause_at(t_stop)``."""
+    status = runner.advance(t_stop, pause=held is not None)
+    while status == core.ST_PAUSED:
+        pause_at(t_stop)
+        status = runner.advance(t_stop, pause=True)
+    return status
+
+
+def _checkpoint(crowd, rec, deck, out, schedule, ids, falls, crossed, counts, rebuilds,
+                stats_of, k0, t_stop) -> dict[str, np.ndarray]:
+    """The arrays of a run paused in a stretch: the deck's crowd and recorder
+    (:meth:`.engine.Crowd.checkpoint`), the state ``deck`` it was opened with, the whole
+    crowd's samples and footsteps so far (``out``), and as JSON text the walkers on the deck,
+    the schedule, the falls, crossings, counts and body figures of earlier decks, and the
+    stretch's stop."""
+    k = out.k
+    arrays = {**crowd.checkpoint(), **rec.checkpoint()}
+    arrays.update({f"deck_{a}": getattr(deck, a) for a in _DECK})
+    arrays["deck_t"] = np.array(deck.t)
+    if deck.body is not None:
+        arrays["deck_body"] = deck.body
+    arrays.update({f"out_{a}": getattr(out, a)[:k] for a in _OUT
+                   if getattr(out, a) is not None})
+    arrays["out_steps"] = (np.concatenate(out.steps) if out.steps
+                           else np.zeros((0, core.NFOOT)))
+    text = {"ids": ids, "rebuilds": rebuilds, "k0": k0, "k": k, "t_stop": t_stop,
+            "step_blocks": [int(b.shape[0]) for b in out.steps],
+            "joint_names": out.joint_names,
+            "falls": [[f.biped, f.time, f.reason] for f in falls], "crossed": crossed,
+            "counts": counts, "stats_of": stats_of,
+            "next": [schedule.next_arrival, schedule.next_departure], "queue": schedule.queue,
+            "departed": schedule.departed}
+    arrays["walkers_json"] = np.frombuffer(json.dumps(text).encode(), dtype=np.uint8)
+    return arrays
+
+
+def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, stats_of):
+    """Put a checkpoint (:func:`_checkpoint`) back: ``out``, ``schedule`` and the lists and
+    counts given are filled, the deck's crowd opened again from its state and its checkpoint
+    put back (as :meth:`.engine.MujocoRun.restore`). Returns ``(crowd, recorder, runner, deck
+    state, walkers on the deck, rebuilds, k0, the stretch's stop, wall time so far)``."""
+    def damaged():
+        return checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (its walkers)")
+
+    p = model.groups
+    try:
+        text = json.loads(loaded.array("walkers_json", (-1,), np.uint8).tobytes().decode())
+        ids = [int(i) for i in text["ids"]]
+        queue = [int(i) for i in text["queue"]]
+        k, k0 = int(text["k"]), int(text["k0"])
+        t_stop = float(text["t_stop"])
+        blocks = [int(b) for b in text["step_blocks"]]
+        nxt = [int(i) for i in text["next"]]
+        fell = [Fall(int(b), float(tf), str(r)) for b, tf, r in text["falls"]]
+        across = [[int(w), float(tc)] for w, tc in text["crossed"]]
+        departed = [[int(w), float(td)] for w, td in text["departed"]]
+        total = {str(a): int(v) for a, v in text["counts"].items()}
+        figures = [{str(a): float(v) for a, v in f.items()} for f in text["stats_of"]]
+        names = text["joint_names"]
+        names = None if names is None else (tuple(map(str, names[0])), tuple(map(str, names[1])))
+        rebuilds = int(text["rebuilds"])
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, UnicodeDecodeError):
+        raise damaged() from None
+    if (len(set(ids)) != len(ids) or any(not 0 <= i < p for i in ids)
+            or sorted(queue) != sorted(ids) or not 0 <= k0 <= k <= out.t.shape[0]
+            or len(nxt) != 2 or not 0 <= nxt[0] <= p
+            or not 0 <= nxt[1] <= len(schedule.departures) or any(b < 0 for b in blocks)
+            or any(f.reason not in core.FALL_REASONS or not 0 <= f.biped < p for f in fell)
+            or any(not 0 <= w < p for w, _ in across + departed) or not math.isfinite(t_stop)):
+        raise damaged()
+    falls.extend(fell)
+    crossed.extend(across)
+    counts.update(total)
+    stats_of.extend(figures)
+    schedule.next_arrival, schedule.next_departure = nxt
+    schedule.queue, schedule.departed = queue, departed
+    n = len(ids)
+    extra = out.y.shape[1] - out.end
+    body = "deck_body" in loaded.arrays
+    deck = CrowdState(
+        float(loaded.array("deck_t", ())), loaded.array("deck_y", (2 + NB * n + extra,)).copy(),
+        loaded.array("deck_foot", (n, 2)).copy(), loaded.array("deck_plan", (n, 3)).copy(),
+        loaded.array("deck_armed", (n,), np.int64).copy(),
+        loaded.array("deck_t_hs", (n,), infinite=True).copy(),
+        loaded.array("deck_extra_work", (n, 2)).copy(),
+        loaded.array("deck_body", (n, -1)).copy() if body else None)
+    if names is not None:
+        out.add_joints(p, names)
+    for a in _OUT:
+        cur = getattr(out, a)
+        if cur is not None:
+            cur[:k] = loaded.array(f"out_{a}", (k, *cur.shape[1:]), cur.dtype)
+    out.k = k
+    steps = loaded.array("out_steps", (sum(blocks), core.NFOOT))
+    out.steps = list(np.split(steps, np.cumsum(blocks)[:-1])) if blocks else []
+    crowd = eng.open_crowd(scenario, sub_model(model, ids), deck)
+    rec = Recorder(scenario, n)
+    runner = eng.Runner(crowd, rec)
+    rec.restore(loaded)
+    crowd.restore(loaded)
+    runner.restore(loaded)
+    return crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, loaded.wall_seconds
