@@ -6,9 +6,11 @@
 * SIGINT and SIGTERM sent to a running ``mjbridge simulate`` end it within a few seconds with
   exit code 130 or 143, leave no result and no partial file, and leave a checkpoint from which
   ``--resume`` finishes the run with the uninterrupted run's result, array for array;
-* the MuJoCo engine's P-group runs (point mass, ``legs`` and ``pelvis`` bodies) pause at samples:
+* the MuJoCo engine's runs (P groups of every body, individual walkers) pause at samples:
   pausing at every one and checkpointing at every pause changes no array, and a run stopped, or
-  resumed in a fresh process from an early checkpoint, ends with the uninterrupted result;
+  resumed in a fresh process from an early checkpoint, ends with the uninterrupted result; so
+  do the pendulum walkers on MuJoCo (paused at every step) and the accurate engine's crossing
+  (paused at events inside its stretches), stopped and resumed where pausing is new;
 * checkpoints are checked when read: another scenario's, another format version, a damaged file
   or a result file is refused in one line (exit 2).
 
