@@ -3,12 +3,15 @@
     python scripts/stop_latency.py                 # every case, both signals, with and
                                                    # without the progress bar
     python scripts/stop_latency.py --only groups   # the cases whose name holds "groups"
+    python scripts/stop_latency.py --checkpoint    # simulate saving checkpoints: signals wait
+                                                   # for the run's next pause point
 
 Each case is started as ``python -m mjbridge.cli ...`` (a long run: minutes of work), given
 ``--wait`` seconds to import and start computing, then sent the signal; the table gives the
 exit code and the wall time from the signal to the process's end (interpreter teardown
-included), and whether a result or a partial file was left. The progress bar is drawn only on a
-terminal, so "bar" runs are started under a pseudo-terminal.
+included), and whether a result or a partial file was left (with ``--checkpoint``, the
+checkpoint is expected to be left). The progress bar is drawn only on a terminal, so "bar" runs
+are started under a pseudo-terminal.
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ CASES = {
         "simulate", *HEAVY, "--individual", "--pedestrians", "2000", "--duration", "20000"],
     "simulate: analytic, walkers crossing a span": [
         "simulate", "--span", "millennium-north", "--ramp", "20,20,20", "--duration", "20000"],
+    "simulate: accurate, walkers crossing a span": [
+        "simulate", "--engine", "accurate", "--span", "millennium-north", "--ramp", "20,20,20",
+        "--duration", "20000"],
     "simulate: lateral model hof, N = 4000": [
         "simulate", *HEAVY, "--walker", "hof", "--pedestrians", "4000", "--duration", "100000"],
     "simulate: lateral model hof-timing, N = 4000": [
@@ -51,6 +57,9 @@ CASES = {
         "simulate", "--engine", "mujoco", "--ramp", "4,2,10", "--duration", "2000"],
     "simulate: mujoco body pelvis, P = 2": [
         "simulate", "--engine", "mujoco", "--body", "pelvis", "--pedestrians", "8",
+        "--groups", "2", "--duration", "2000"],
+    "simulate: mujoco body jointed, P = 2": [
+        "simulate", "--engine", "mujoco", "--body", "jointed", "--pedestrians", "8",
         "--groups", "2", "--duration", "2000"],
     "simulate: mujoco, lateral model hof": [
         "simulate", "--engine", "mujoco", "--walker", "hof", "--pedestrians", "20",
@@ -77,10 +86,12 @@ seeds = [1, 2, 3, 4]
 """
 
 
-def stop(args: list[str], sig: int, wait: float, bar: bool, tmp: Path):
+def stop(args: list[str], sig: int, wait: float, bar: bool, tmp: Path, ck: bool = False):
     out = tmp / "r.npz"
     if args[0] == "simulate":
         args = [*args, "--out", str(out)]
+        if ck:
+            args = [*args, "--checkpoint", str(tmp / "ck.npz"), "--checkpoint-every", "2"]
     if not bar and args[0] in ("simulate", "reproduce", "sweep"):
         args = [*args, "--no-progress"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -135,7 +146,8 @@ def stop(args: list[str], sig: int, wait: float, bar: bool, tmp: Path):
         if master is not None:
             os.close(master)
     left = [p.name for p in tmp.rglob("*") if p.is_file()
-            and (p == out or ".part" in p.name or p.name.endswith(".claim"))]
+            and (p == out or ".part" in p.name or p.name.endswith(".claim")
+                 or p.name == "ck.npz")]
     return proc.returncode, latency, ", ".join(left) or "none"
 
 
@@ -146,13 +158,15 @@ def main() -> None:
                     help="seconds between the start and the signal (imports, compiled code)")
     ap.add_argument("--signals", default="INT,TERM")
     ap.add_argument("--bar", default="no,yes", help="without and/or with the progress bar")
+    ap.add_argument("--checkpoint", action="store_true",
+                    help="the simulate cases only, each saving checkpoints every 2 s")
     args = ap.parse_args()
     sigs = [getattr(signal, f"SIG{s}") for s in args.signals.split(",")]
     bars = [b == "yes" for b in args.bar.split(",")]
     print("| case | signal | progress bar | exit code | stop latency [s] | files left |")
     print("|---|---|---|---:|---:|---|")
     for name, case in CASES.items():
-        if args.only and args.only not in name:
+        if (args.only and args.only not in name) or (args.checkpoint and case[0] != "simulate"):
             continue
         for bar in bars:
             for sig in sigs:
@@ -161,7 +175,7 @@ def main() -> None:
                     (tmp / "sweep.toml").write_text(SWEEP)
                     cmd = [a.replace("{sweep}", str(tmp / "sweep.toml"))
                            .replace("{tmp}", str(tmp)) for a in case]
-                    code, latency, left = stop(cmd, sig, args.wait, bar, tmp)
+                    code, latency, left = stop(cmd, sig, args.wait, bar, tmp, args.checkpoint)
                 shown = "—" if latency is None else f"{latency:.2f}"
                 print(f"| {name} | {signal.Signals(sig).name} | {'yes' if bar else 'no'} | "
                       f"{code} | {shown} | {left} |", flush=True)

@@ -372,6 +372,15 @@ def test_stopped_mujoco_run_resumes_bit_for_bit(tmp_path):
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
+@pytest.mark.slow
+def test_stopped_jointed_run_resumes_bit_for_bit(tmp_path):
+    """The jointed body's P groups on the MuJoCo engine: stopped by SIGINT, then resumed in a
+    fresh process (slow: each process first shoots the body's nominal gait, about 10 s; the
+    default tests pause it at every sample and check its runtime's declared state)."""
+    args = [*MUJOCO_GROUPS, "--body", "jointed", "--duration", "60"]
+    stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
+
+
 @pytest.mark.parametrize("body", ["point-mass", "legs", "pelvis", "jointed"])
 def test_mujoco_results_do_not_depend_on_where_they_pause(body, monkeypatch, tmp_path):
     """A MuJoCo run paused at every sample and checkpointed at every pause
