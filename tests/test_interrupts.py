@@ -534,7 +534,7 @@ def test_stopped_mujoco_individual_run_resumes_bit_for_bit(tmp_path):
 
 @pytest.mark.parametrize("body,args,stops", [
     ("point-mass", ["2,2,4", "--duration", "8"], (1.0, 5.0, 7.0)),
-    ("pelvis", ["2,2,2", "--duration", "4"], (3.0,)),
+    ("pelvis", ["2,2,2", "--duration", "4", "--frequency-sd", "0"], (3.0,)),
 ])
 def test_mujoco_individual_results_do_not_depend_on_where_they_pause(monkeypatch, tmp_path,
                                                                       body, args, stops):
