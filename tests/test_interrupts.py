@@ -561,6 +561,14 @@ def test_mujoco_individual_results_do_not_depend_on_where_they_pause(monkeypatch
         assert_same(resumed_from(sc, ck), never)
 
 
+def test_mujoco_individual_results_do_not_depend_on_the_progress_bar():
+    """The bar moves at the runner's pauses, not at stops of its own (a stop restarts the
+    step's leg compensation: 3e-10 l0 apart over 45 time units when the bar cut the run every
+    20)."""
+    sc = heavy_scenario([*MUJOCO_RAMP, "2,2,100", "--duration", "24"])
+    assert_same(simulate(sc), simulate(sc, progress=True))
+
+
 def heavy_scenario(args: list[str]) -> Scenario:
     """The scenario ``mjbridge simulate ARGS`` runs (its checkpoint options are not part)."""
     from mjbridge.cli import build_parser, scenario_from_args

@@ -223,18 +223,25 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
     start = time.perf_counter()
     t = 0.0
 
-    def pause_at(t_stop):  # a pause point in a stretch (at a sample): checkpoints, signals
-        session.pause_point(held, CHECKPOINT_KIND, float(crowd.d.time),
-                            wall0 + time.perf_counter() - start,
-                            lambda: _checkpoint(crowd, rec, deck, out, schedule, ids, falls,
-                                                crossed, counts, rebuilds, stats_of, k0, t_stop))
+    def pause_at(t_stop):  # a pause in a stretch (at a sample): progress, checkpoints, signals
+        if bar is not None:
+            bar.n = round(float(crowd.d.time))
+            bar.refresh()
+        if held is not None:
+            session.pause_point(held, CHECKPOINT_KIND, float(crowd.d.time),
+                                wall0 + time.perf_counter() - start,
+                                lambda: _checkpoint(crowd, rec, deck, out, schedule, ids, falls,
+                                                    crossed, counts, rebuilds, stats_of, k0,
+                                                    t_stop))
+
+    pausing = held is not None or bar is not None
 
     wall0 = 0.0
     if session is not None and session.resume is not None:
         (crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, wall0) = _restore(
             session.loaded(CHECKPOINT_KIND), scenario, model, out, schedule, falls, crossed,
             counts, stats_of)
-        status = _advance(runner, t_stop, held, pause_at)  # the stretch goes on to its stop
+        status = _advance(runner, t_stop, pausing, pause_at)  # the stretch goes on to its stop
         t = float(crowd.d.time)
         if status != core.ST_FELL:
             runner.fall = None
@@ -283,9 +290,7 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
         t_stop = schedule.next_stop(duration)
         if crossing:
             t_stop = min(t_stop, grid_time(t + CHECK, h))
-        if progress:
-            t_stop = min(t_stop, grid_time(t + max(duration / 50.0, 20.0), h))
-        status = _advance(runner, t_stop, held, pause_at)
+        status = _advance(runner, t_stop, pausing, pause_at)
         t = float(crowd.d.time)
         if status != core.ST_FELL:
             runner.fall = None
@@ -415,10 +420,10 @@ _DECK = ("y", "foot", "plan", "armed", "t_hs", "extra_work")
 _OUT = ("t", "y", "foot", "plan", "armed", "joint_pos", "joint_vel", "joint_force")
 
 
-def _advance(runner: eng.Runner, t_stop: float, held, pause_at) -> int:
-    """``runner.advance(t_stop)``; while the run saves checkpoints (``held``) it pauses at
+def _advance(runner: eng.Runner, t_stop: float, pausing: bool, pause_at) -> int:
+    """``runner.advance(t_stop)``; ``pausing`` (a progress bar, checkpoints), it pauses at
     samples (which changes nothing, :meth:`.engine.Runner.advance`) for ``pause_at(t_stop)``."""
-    status = runner.advance(t_stop, pause=held is not None)
+    status = runner.advance(t_stop, pause=pausing)
     while status == core.ST_PAUSED:
         pause_at(t_stop)
         status = runner.advance(t_stop, pause=True)
