@@ -38,10 +38,10 @@ CASES = {
     "simulate: analytic, 2000 individual walkers": [
         "simulate", *HEAVY, "--individual", "--pedestrians", "2000", "--duration", "20000"],
     "simulate: analytic, walkers crossing a span": [
-        "simulate", "--span", "millennium-north", "--ramp", "20,20,20", "--duration", "20000"],
+        "simulate", "--span", "millennium-north", "--ramp", "20,2,20", "--duration", "2000"],
     "simulate: accurate, walkers crossing a span": [
-        "simulate", "--engine", "accurate", "--span", "millennium-north", "--ramp", "20,20,20",
-        "--duration", "20000"],
+        "simulate", "--engine", "accurate", "--span", "millennium-north", "--ramp", "4,1,20",
+        "--duration", "400"],
     "simulate: lateral model hof, N = 4000": [
         "simulate", *HEAVY, "--walker", "hof", "--pedestrians", "4000", "--duration", "100000"],
     "simulate: lateral model hof-timing, N = 4000": [
@@ -54,7 +54,7 @@ CASES = {
         "simulate", "--engine", "mujoco", "--pedestrians", "40", "--groups", "8",
         "--duration", "2000"],
     "simulate: mujoco, individual walkers (ramp)": [
-        "simulate", "--engine", "mujoco", "--ramp", "4,2,10", "--duration", "2000"],
+        "simulate", "--engine", "mujoco", "--ramp", "4,1,20", "--duration", "400"],
     "simulate: mujoco body pelvis, P = 2": [
         "simulate", "--engine", "mujoco", "--body", "pelvis", "--pedestrians", "8",
         "--groups", "2", "--duration", "2000"],
