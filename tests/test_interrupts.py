@@ -372,6 +372,35 @@ def test_stopped_mujoco_run_resumes_bit_for_bit(tmp_path):
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
+_SIGNAL_IN_CALLBACK = """
+import signal, sys
+from mjbridge.mujoco import body_pelvis
+calls = [0]
+servo = body_pelvis.PelvisRuntime.servo_forces
+def counted(self):
+    calls[0] += 1
+    if calls[0] == 200:
+        signal.raise_signal(signal.SIGTERM)
+    servo(self)
+body_pelvis.PelvisRuntime.servo_forces = counted
+from mjbridge.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_signal_inside_a_body_callback_ends_the_run_with_its_exit_code(tmp_path):
+    """The pelvis and jointed bodies' servos run in MuJoCo's passive-force callback, where a
+    signal's exception would be MuJoCo's fatal error (exit code 1): SIGTERM raised inside it
+    ends the run with 143 all the same, and no result."""
+    out = tmp_path / "r.npz"
+    proc = subprocess.run([sys.executable, "-c", _SIGNAL_IN_CALLBACK, "simulate",
+                           *MUJOCO_GROUPS, "--body", "pelvis", "--duration", "20",
+                           "--no-progress", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, env=_env(tmp_path))
+    assert proc.returncode == 143, proc.stderr[-2000:]
+    assert "Python exception" not in proc.stderr and not out.exists()
+
+
 @pytest.mark.slow
 def test_stopped_jointed_run_resumes_bit_for_bit(tmp_path):
     """The jointed body's P groups on the MuJoCo engine: stopped by SIGINT, then resumed in a

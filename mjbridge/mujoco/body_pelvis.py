@@ -47,6 +47,7 @@ import mujoco
 import numba
 import numpy as np
 
+from mjbridge import runcontrol
 from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco.assets import load_spec
 from mjbridge.mujoco.bodies import BodyModel, BodyRuntime, deck_under_foot, register
@@ -159,7 +160,10 @@ def _servo_active(runtime: PelvisRuntime):
 
     Only around the engine's run loop: while a callback is installed MuJoCo calls it for every
     model's dynamics, including those it makes internally (e.g. when compiling), which have no
-    Python wrapper.
+    Python wrapper. SIGINT and SIGTERM are held back meanwhile
+    (:func:`mjbridge.runcontrol.deferred`) and raised when the loop returns (a paused run's at
+    least at every sample after :data:`mjbridge.mujoco.engine.PAUSE_S`): raised inside the
+    callback, their exception is MuJoCo's fatal error, which ends the process with exit code 1.
     """
     current = mujoco.get_mjcb_passive()
     if current is not None and current is not _passive_callback:
@@ -169,7 +173,8 @@ def _servo_active(runtime: PelvisRuntime):
     _SERVOS[key] = weakref.ref(runtime)
     mujoco.set_mjcb_passive(_passive_callback)
     try:
-        yield
+        with runcontrol.deferred():
+            yield
     finally:
         _SERVOS.pop(key, None)
         if not _SERVOS:

@@ -234,14 +234,13 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
                                                     crossed, counts, rebuilds, stats_of, k0,
                                                     t_stop))
 
-    pausing = held is not None or bar is not None
 
     wall0 = 0.0
     if session is not None and session.resume is not None:
         (crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, wall0) = _restore(
             session.loaded(CHECKPOINT_KIND), scenario, model, out, schedule, falls, crossed,
             counts, stats_of)
-        status = _advance(runner, t_stop, pausing, pause_at)  # the stretch goes on to its stop
+        status = _advance(runner, t_stop, pause_at)  # the stretch goes on to its stop
         t = float(crowd.d.time)
         if status != core.ST_FELL:
             runner.fall = None
@@ -290,7 +289,7 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
         t_stop = schedule.next_stop(duration)
         if crossing:
             t_stop = min(t_stop, grid_time(t + CHECK, h))
-        status = _advance(runner, t_stop, pausing, pause_at)
+        status = _advance(runner, t_stop, pause_at)
         t = float(crowd.d.time)
         if status != core.ST_FELL:
             runner.fall = None
@@ -420,10 +419,12 @@ _DECK = ("y", "foot", "plan", "armed", "t_hs", "extra_work")
 _OUT = ("t", "y", "foot", "plan", "armed", "joint_pos", "joint_vel", "joint_force")
 
 
-def _advance(runner: eng.Runner, t_stop: float, pausing: bool, pause_at) -> int:
-    """``runner.advance(t_stop)``; ``pausing`` (a progress bar, checkpoints), it pauses at
-    samples (which changes nothing, :meth:`.engine.Runner.advance`) for ``pause_at(t_stop)``."""
-    status = runner.advance(t_stop, pause=pausing)
+def _advance(runner: eng.Runner, t_stop: float, pause_at) -> int:
+    """``runner.advance(t_stop)``, pausing at samples after :data:`.engine.PAUSE_S` (which
+    changes nothing, :meth:`.engine.Runner.advance`) for ``pause_at(t_stop)``: the progress
+    bar, checkpoints, and signals held back while a body's callback runs
+    (:func:`.body_pelvis._servo_active`)."""
+    status = runner.advance(t_stop, pause=True)
     while status == core.ST_PAUSED:
         pause_at(t_stop)
         status = runner.advance(t_stop, pause=True)
