@@ -282,6 +282,9 @@ class Crowd:
         self.loaded_internal = None
         # The body model's joints besides the root's slides, whose states the samples keep.
         self.joints = _bodies.joint_layout(self.m, self.p)
+        # The deferred events of individual walkers (:class:`.deferred.Deferred`, set by
+        # :mod:`.individual` where its rule takes them), else None: every event exact.
+        self.deferred = None
 
     # ------------------------------------------------------------------ state in / out
     def load(self, state: CrowdState) -> None:
@@ -717,11 +720,15 @@ class Crowd:
         self.armed[j] = 1
         self.counts["midstance_events"] += 1
 
-    def _plan(self, j: int, pos: np.ndarray, vel: np.ndarray) -> None:
+    def surface_now(self, j: int) -> tuple[float, float]:
+        """The deck under biped ``j``'s stance foot now: displacement and velocity (what its
+        controller senses)."""
         if self.deck is None:
-            xs, xsd = self.cmj.surface.state(self.d)
-        else:  # the deck under the stance foot
-            xs, xsd = self.deck.deck(self.d, self.deck.coef[j])
+            return self.cmj.surface.state(self.d)
+        return self.deck.deck(self.d, self.deck.coef[j])
+
+    def _plan(self, j: int, pos: np.ndarray, vel: np.ndarray) -> None:
+        xs, xsd = self.surface_now(j)
         g = self.gait[j].tolist()
         (x, y), (xd, yd) = pos[:2].tolist(), vel[:2].tolist()
         fx, fy = self.foot[j].tolist()
@@ -1054,7 +1061,13 @@ class Runner:
                     hits = scan_addressed(mode_step, t1, addr, dims, topo, d.efc_force)
                 if hits not in quiet:
                     cands = self._candidates(hits, section_target)
-                    if cands:
+                    if cands and c.deferred is not None and c.deferred.take(self, cands, t0,
+                                                                              hs):
+                        # the step's events, each on its walker alone, applied at t1: the
+                        # step goes on to its sample and stall checks from the new step start
+                        if self._immediate():
+                            return core.ST_FELL
+                    elif cands:
                         timestep = math.nan  # (re-steps change it)
                         status = self._events(cands, t0, hs, section_target)
                         if status != core.ST_RUNNING:
@@ -1062,7 +1075,8 @@ class Runner:
                         if self._immediate():
                             return core.ST_FELL
                         continue
-                    scan.commit()
+                    else:
+                        scan.commit()
                     hits = kn.HIT_STALL  # check the stances (the kernel stopped before)
                 sampled = abs(t1 - next_sample) <= 1e-9
                 if sampled:

@@ -60,7 +60,9 @@ from mjbridge.crowd import (
     grid_time,
     initial_state,
 )
+from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco import bodies as _bodies
+from mjbridge.mujoco import deferred as _deferred
 from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import shooting as _shooting
 from mjbridge.params import Scenario
@@ -154,7 +156,7 @@ class _Samples:
 
 def simulate_individual(scenario: Scenario, *, progress: bool = False,
                         model: CrowdModel | None = None, state: CrowdState | None = None,
-                        arrivals: np.ndarray | None = None) -> Result:
+                        arrivals: np.ndarray | None = None, coupling: str = "auto") -> Result:
     """Run a crowd of individual walkers (``scenario.walkers``) on the MuJoCo engine.
 
     Args:
@@ -162,6 +164,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         progress: a progress bar on stderr.
         model, state, arrivals: walkers, their state at their arrival (times from it; the
             bridge's from t = 0) and arrival times, instead of the scenario's draws.
+        coupling: each deck's events exact, deferred (:mod:`.deferred`: one walker alone, the
+            deck corrected once per step) or ``auto`` (:func:`.deferred.chosen`'s rule).
 
     Returns:
         The analytic engine's :class:`~mjbridge.result.Result` layout, ``engine="mujoco"``.
@@ -193,6 +197,10 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     counts: dict[str, int] = {}
     rebuilds = 0
     stats_of: list[dict] = []  # each deck's body-model figures
+    if coupling not in _deferred.COUPLINGS:
+        raise MjbridgeError(f"unknown coupling {coupling!r}; choose from "
+                            f"{', '.join(_deferred.COUPLINGS)}")
+    alone = None  # the one-walker model of deferred events (compiled at the first such deck)
     deck = _empty_state(0.0, np.concatenate([state.y[:2], state.y[2 + NB * p:]]))
     crowd = runner = rec = None
     k0 = 0
@@ -224,7 +232,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
             kept = {}
             if crowd is not None:
                 out.take(rec, np.array(ids, dtype=np.int64), k0)
-                _add_counts(counts, crowd.counts)
+                _add_counts(counts, _counts_of(crowd))
                 deck = crowd.snapshot()
                 if body.name != _bodies.POINT_MASS.name:
                     kept = {new: crowd.keep(old) for new, old in enumerate(keep)}
@@ -233,6 +241,10 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
             ids = [ids[i] for i in keep] + came
             crowd = eng.open_crowd(scenario, sub_model(model, ids), deck)
             crowd.resume(kept)  # the walkers who stay go on from their whole state
+            if _deferred.chosen(crowd, coupling):
+                if alone is None:
+                    alone = _deferred.Alone(scenario, model)
+                crowd.deferred = _deferred.Deferred(crowd, alone)
             rebuilds += 1
             rec = Recorder(scenario, len(ids))
             if out.joint_pos is None and not crowd.joints.empty:
@@ -262,7 +274,9 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     ids_arr = np.array(ids, dtype=np.int64)
     final = crowd.snapshot()
     out.take(rec, ids_arr, k0)
-    _add_counts(counts, crowd.counts)
+    _add_counts(counts, _counts_of(crowd))
+    if alone is not None:
+        counts["alone_steps"] = alone.steps
     y_full = np.full(2 + NB * p + extra, np.nan)
     y_full[:2] = final.y[:2]
     y_full[2 + NB * p:] = final.y[2 + NB * len(ids):]
@@ -324,6 +338,13 @@ def _body_stats(decks: list[dict]) -> dict:
                 continue
             out[name] = max(out.get(name, -math.inf), float(value))
     return out
+
+
+def _counts_of(crowd: eng.Crowd) -> dict[str, int]:
+    """A deck's counts (its deferred events' too, where it defers them)."""
+    if crowd.deferred is None:
+        return crowd.counts
+    return {**crowd.counts, **crowd.deferred.counts}
 
 
 def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:

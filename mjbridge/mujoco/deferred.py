@@ -1,0 +1,324 @@
+"""Deferred events of individual walkers on the MuJoCo engine: an event costs O(1) in the crowd.
+
+The exact handling (:meth:`.engine.Runner._events`) locates every mid-stance and heel strike on
+re-steps of the whole model from the step start and goes on from the event with a remainder step
+of the whole model, so a crowd of N walkers takes about ``1 + 2 x 1.2 N h`` whole-crowd steps per
+grid step (1.2 events per walker per time unit) and its cost per walker grows with N. Here, as in
+the analytic engine's individual walkers (:mod:`mjbridge.analytic.individual`), the whole crowd
+takes its grid step ``[t0, t1]`` once, and each walker whose guard crossed in it is handled alone:
+
+* **the event's walker is re-integrated alone**, on a one-walker MuJoCo model (:class:`Alone`:
+  the same biped, leg softness and compensation, on rigid ground) in the deck's frame: it starts
+  from its own state at ``t0`` (the step-start state the whole model saved), and the deck's
+  motion over the step is prescribed as constant acceleration ``A = (Xdot1 - Xdot0) / hs`` (the
+  frame's velocity is the deck's at both ends), felt as the force ``-m A`` on its lateral slide.
+  The engine's own exact machinery runs on it (:class:`.engine.Runner`: Hermite prediction,
+  Newton on re-steps of the one walker, the heel strike's push-off and projection, the
+  controller at mid-stance sensing the earth-frame body and deck), so the footstep is located
+  and applied as the exact handling does, at O(1) cost;
+* **a mid-stance** keeps the whole model's state (the old leg's flow, which the whole step
+  already integrated) and takes the plan; **a heel strike** writes the walker's state at ``t1``
+  (its new leg, the foot moved, the held length) back into the whole model;
+* **the deck and the other legs are corrected once per step**, whatever the number of events:
+  the deck takes the change of the walkers' lateral momentum (legs are internal forces between
+  deck and walkers: ``M dXdot = -sum_j m_j dxdot_j``, ``M dX = -sum_j m_j dx_j``, both starting
+  at ``t0``), then one projection of every leg's length rate (the heel-strike map, solved by
+  blocks through the deck, :mod:`.jumps`) takes the deck's velocity change to every stance leg,
+  its work counted as the exact projection's (each leg's extra work).
+
+**Error against the exact handling.** Per heel strike: the deck's velocity jump ``I_x / M`` (the
+lateral impulses of push-off and heel strike) is missing from the walker's frame and from the
+other legs for at most one step, ``|dX| <= h sum_e |I_e| / M`` (the analytic engine's bound,
+``tests/test_individual.py``); the walker's own projection sees a rigid deck (its effective mass
+along the leg off by the relative ``m u_x^2 / M``); the prescribed frame differs from the deck's
+path by ``hs^3 |X'''| / 12`` in position. ``tests/test_mujoco_deferred.py`` measures the whole
+runs against the exact handling within the first bound, with the same footstep sequences.
+
+**Where it runs** (:func:`chosen`, the rule of :data:`DEFERRED_FROM`): individual walkers of
+the point-mass biped on the bridge, ``controller.measure_at = midstance``, the compiled loop
+bound, from ``DEFERRED_FROM`` walkers on the deck on (``coupling="auto"``), or always
+(``"deferred"``); below it, and for every other case, each event is exact. A step in which a
+guard other than a mid-stance or step end crossed (a fall, a low leg force), or in which a
+walker's own run met anything but its mid-stance or step end, takes the exact handling as a
+whole (the step start is still saved), so falls are located exactly as before.
+
+**State.** Nothing persists between steps: every event loads its walker into the one-walker
+model afresh from the whole model's step-start state and tables. A checkpoint of a run needs
+only the whole crowd's (:meth:`.engine.Crowd.checkpoint`) and the choice of coupling, which
+follows from the scenario and the deck's size.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from mjbridge import core
+from mjbridge.core import GK_DURATION, GK_FORWARD, GK_GEOM, GK_MID, CrowdModel
+from mjbridge.crowd import surface_vector
+from mjbridge.errors import MjbridgeError
+from mjbridge.mujoco import bodies as _bodies
+from mjbridge.mujoco import engine as eng
+from mjbridge.mujoco import kernels as kn
+from mjbridge.mujoco.build import build
+
+# From this many walkers on the deck on, individual walkers' events are deferred (``auto``).
+# Below it the exact handling costs about as much per walker (1 + 2.4 N h whole-crowd steps per
+# grid step: 1.5 at N = 20, benchmarks/README.md) and stays the reference of every test.
+DEFERRED_FROM = 20
+COUPLINGS = ("auto", "exact", "deferred")
+# The guards a deferred step may hold: mid-stance and the step ends.
+_KINDS = (GK_MID, GK_GEOM, GK_FORWARD, GK_DURATION)
+
+
+def unfit(crowd: eng.Crowd) -> str:
+    """Why ``crowd``'s events cannot be deferred (empty if they can)."""
+    sc = crowd.scenario
+    if sc.surface.kind != "bridge":
+        return f"the {sc.surface.kind} is not the bridge"
+    if sc.run.body != _bodies.POINT_MASS.name:
+        return f"the {sc.run.body} body is not the point-mass biped"
+    if not crowd.measure_mid:
+        return "controller.measure_at is not midstance"
+    if crowd.native is None or not crowd._compiled_heel or crowd.before_step is not None:
+        return "the compiled step loop is not active"
+    return ""
+
+
+def chosen(crowd: eng.Crowd, choice: str = "auto") -> bool:
+    """Whether ``crowd`` (a deck of individual walkers) takes deferred events: ``choice`` unless
+    ``auto`` (from :data:`DEFERRED_FROM` walkers on where :func:`unfit` finds nothing).
+
+    Raises:
+        MjbridgeError: an unknown ``choice``, or ``deferred`` for a crowd that cannot take it.
+    """
+    if choice not in COUPLINGS:
+        raise MjbridgeError(f"unknown coupling {choice!r}; choose from {', '.join(COUPLINGS)}")
+    if choice == "exact" or crowd.p == 0:
+        return False
+    why = unfit(crowd)
+    if choice == "deferred" and why:
+        raise MjbridgeError(f"deferred events need individual point-mass walkers on the bridge "
+                            f"with the compiled loop: {why}")
+    return not why and (choice == "deferred" or crowd.p >= DEFERRED_FROM)
+
+
+class _AloneCrowd(eng.Crowd):
+    """The one-walker crowd of :class:`Alone`: rigid ground as the deck's frame, whose motion
+    (``frame``: t0, X0, Xdot0, A) its controller senses with the body in the earth frame."""
+
+    frame = (0.0, 0.0, 0.0, 0.0)
+
+    def surface_now(self, j: int) -> tuple[float, float]:
+        t0, x0, v0, a = self.frame
+        tau = float(self.d.time) - t0
+        return x0 + v0 * tau + 0.5 * a * tau * tau, v0 + a * tau
+
+    def _plan(self, j: int, pos: np.ndarray, vel: np.ndarray) -> None:
+        xs, xsd = self.surface_now(j)
+        pos, vel = pos.copy(), vel.copy()
+        pos[0] += xs
+        vel[0] += xsd
+        super()._plan(j, pos, vel)
+
+
+class _AloneRunner(eng.Runner):
+    """A :class:`.engine.Runner` of the one-walker crowd that keeps its footstep records."""
+
+    def __init__(self, crowd: eng.Crowd):
+        super().__init__(crowd, None)
+        self.records: list[np.ndarray] = []
+
+    def _log(self, records: np.ndarray) -> None:
+        self.records.append(records.copy())
+
+
+class Alone:
+    """One walker of a crowd re-integrated alone over a grid step (module docstring).
+
+    Built once per run (one compilation) from the run's scenario on rigid ground; each event
+    writes its walker's constants (mass, gait, walking line, its leg's softness weight) and
+    state into it.
+    """
+
+    def __init__(self, scenario, model: CrowdModel):
+        sc = scenario.with_updates({"surface.kind": "ground"})
+        one = CrowdModel(mass=model.mass[:1].copy(), line_x=model.line_x[:1].copy(),
+                         gait=model.gait[:1].copy(), surf=surface_vector(sc), ctrl=model.ctrl,
+                         gaits=[model.gaits[0]])
+        self.crowd = _AloneCrowd(sc, one, build(sc, one))
+        self.runner = _AloneRunner(self.crowd)
+        a, m = self.crowd, self.crowd.m
+        self.root = int(a.cmj.root_body[0])
+        self.dofs = a.cmj.root_dof[0]
+        self.qadr = a.cmj.root_qpos[0]
+        self.leg = int(a.cmj.leg_tendon[0])
+        self.length0 = float(m.tendon_length0[self.leg])
+        self.unit_inertia = m.body_inertia[self.root] / m.body_mass[self.root]
+        self.steps = 0  # MuJoCo steps of the one walker (its grid steps and re-steps)
+
+    def run(self, c: eng.Crowd, j: int, t0: float, t1: float, qpos0: np.ndarray,
+            qvel0: np.ndarray, frame: tuple[float, float, float, float]):
+        """Walker ``j`` of crowd ``c`` from its state at ``t0`` (``qpos0``, ``qvel0``: the whole
+        model's) to ``t1`` in the deck frame ``frame`` (t0, X0, Xdot0, A).
+
+        Returns:
+            ``(status, records, events)``: the one-walker run's ``core.ST_*``, its footstep
+            rows and its number of events.
+        """
+        a, cm = self.crowd, c.cmj
+        m, d = a.m, a.d
+        mass = float(cm.mass[j])
+        # the walker's constants
+        m.body_mass[self.root] = mass
+        m.body_subtreemass[self.root] = mass
+        m.body_subtreemass[0] = mass
+        m.body_inertia[self.root] = mass * self.unit_inertia
+        wl = int(cm.leg_tendon[j])
+        m.tendon_invweight0[self.leg] = c.m.tendon_invweight0[wl]
+        m.dof_invweight0[self.dofs] = c.m.dof_invweight0[cm.root_dof[j]]
+        m.dof_M0[self.dofs] = c.m.dof_M0[cm.root_dof[j]]
+        m.body_invweight0[self.root] = c.m.body_invweight0[cm.root_body[j]]
+        a.cmj.mass[0] = mass
+        a.weight[0] = c.weight[j]
+        a.scan.biped[0, kn.B_WEIGHT] = c.weight[j]
+        a.gait[0] = c.gait[j]
+        a.step_time[0] = c.step_time[j]
+        a.scan.biped[0, kn.B_STEP_TIME] = c.step_time[j]
+        a.crowd.line_x[0] = c.crowd.line_x[j]
+        # its state at t0 in the deck's frame
+        _, x0, v0, acc = frame
+        mujoco.mj_resetData(m, d)
+        d.time = t0
+        com = qpos0[cm.root_qpos[j]] + cm.com_at_zero[j]
+        com[0] -= x0
+        d.qpos[self.qadr] = com - a.cmj.com_at_zero[0]
+        vel = qvel0[cm.root_dof[j]].copy()
+        vel[0] -= v0
+        d.qvel[self.dofs] = vel
+        d.qfrc_applied[self.dofs[0]] = -mass * acc
+        fx, fy = c.foot[j].tolist()
+        a.foot[0] = fx, fy
+        m.site_pos[a.cmj.foot_site[0]] = (fx, fy, 0.0)
+        a.plan[0] = c.plan[j]
+        a.armed[0] = c.armed[j]
+        a.t_hs[0] = c.t_hs[j]
+        a.extra_work[0] = c.extra_work[j]
+        a.held[0] = c.held[j] + float(c.m.tendon_length0[wl]) - self.length0
+        a.frame = frame
+        a.scan.fp[kn.FP_HAS_PREV] = 0.0
+        before = a.counts["mj_steps"] + a.counts["event_resteps"]
+        events = a.counts["events"]
+        r = self.runner
+        r.records = []
+        r.fall = None
+        status = r.advance(t1)
+        self.steps += a.counts["mj_steps"] + a.counts["event_resteps"] - before
+        rows = np.concatenate(r.records) if r.records else np.zeros((0, core.NFOOT))
+        if abs(float(d.time) - t1) > 1e-12:
+            status = core.ST_FELL  # (it stopped early: the exact handling takes the step)
+        return status, rows, a.counts["events"] - events
+
+
+class Deferred:
+    """The deferred events of one crowd of individual walkers (module docstring).
+
+    Args:
+        crowd: the crowd (its scenario's walkers on the bridge, :func:`chosen`).
+        alone: the run's :class:`Alone` (one per run: its model is compiled once).
+    """
+
+    def __init__(self, crowd: eng.Crowd, alone: Alone):
+        self.c = crowd
+        self.alone = alone
+        m, d = crowd.m, crowd.d
+        self.xq, self.xv = int(crowd.cmj.surface.qpos), int(crowd.cmj.surface.dof)
+        # the step-start buffer's layout (mjSTATE_FULLPHYSICS: time, qpos, qvel, ...), checked
+        probe = np.arange(1.0, m.nq + m.nv + 1.0)
+        keep = d.qpos.copy(), d.qvel.copy(), float(d.time)
+        d.qpos[:], d.qvel[:], d.time = probe[:m.nq], probe[m.nq:], -1.0
+        buf = np.empty(crowd.nstate)
+        mujoco.mj_getState(m, d, buf, eng.FULL)
+        d.qpos[:], d.qvel[:], d.time = keep
+        if buf[0] != -1.0 or not np.array_equal(buf[1:1 + m.nq + m.nv], probe):
+            raise MjbridgeError("MuJoCo's full physics state is not laid out as time, qpos, "
+                                "qvel")
+        self.nq, self.nv = m.nq, m.nv
+        # the deck's generalized mass, its diagonal of M (constant: the walkers are trees of
+        # their own, no body hangs from the deck's slide)
+        self.deck_mass = float(m.dof_M0[self.xv])
+        self.counts = {"deferred_steps": 0, "deferred_events": 0, "exact_steps": 0}
+
+    def take(self, runner: eng.Runner, cands, t0: float, hs: float) -> bool:
+        """The events of the step ``[t0, t0 + hs]`` (its scanner candidates ``cands``, MuJoCo's
+        data at its end): each walker alone, then the deck and the legs once (module
+        docstring). False (nothing changed) where the step takes the exact handling."""
+        c = self.c
+        if any(kind not in _KINDS for kind, *_ in cands):
+            self.counts["exact_steps"] += 1
+            return False
+        m, d = c.m, c.d
+        s0 = c.state0
+        qpos0 = s0[1:1 + self.nq]
+        qvel0 = s0[1 + self.nq:1 + self.nq + self.nv]
+        x0, v0 = float(qpos0[self.xq]), float(qvel0[self.xv])
+        x1, v1 = float(d.qpos[self.xq]), float(d.qvel[self.xv])
+        t1 = float(d.time)
+        frame = (t0, x0, v0, (v1 - v0) / hs)
+        a = self.alone.crowd
+        done = []
+        n_events = 0
+        for j in sorted({j for _, j, *_ in cands}):
+            status, rows, events = self.alone.run(c, j, t0, t1, qpos0, qvel0, frame)
+            if status != core.ST_DONE:
+                self.counts["exact_steps"] += 1
+                return False
+            n_events += events
+            done.append((j, rows, a.plan[0].copy(), int(a.armed[0]), float(a.t_hs[0]),
+                         a.extra_work[0].copy(), float(a.held[0]), a.foot[0].copy(),
+                         (a.d.qpos[self.alone.qadr].copy(), a.d.qvel[self.alone.dofs].copy())))
+        cm = c.cmj
+        dp = dx = 0.0
+        heel = []
+        for j, rows, plan, armed, t_hs, extra, held, foot, (qrel, vrel) in done:
+            c.plan[j] = plan
+            c.armed[j] = armed
+            if not rows.size:  # a mid-stance: the whole model's flow, the plan
+                continue
+            heel.append(j)
+            com = qrel + self.alone.crowd.cmj.com_at_zero[0]
+            com[0] += x1
+            vel = vrel.copy()
+            vel[0] += v1
+            qa, va = cm.root_qpos[j], cm.root_dof[j]
+            new_q = com - cm.com_at_zero[j]
+            mass = float(cm.mass[j])
+            dx -= mass * (new_q[0] - d.qpos[qa[0]])
+            dp -= mass * (vel[0] - d.qvel[va[0]])
+            d.qpos[qa] = new_q
+            d.qvel[va] = vel
+            c.foot[j] = foot
+            m.site_pos[cm.foot_site[j]] = (float(foot[0]), float(foot[1]), 0.0)
+            wl = int(cm.leg_tendon[j])
+            c.held[j] = held + self.alone.length0 - float(m.tendon_length0[wl])
+            c.t_hs[j] = t_hs
+            c.extra_work[j] = extra
+            rows = rows.copy()
+            rows[:, core.F_BIPED] = j
+            runner._log(rows)
+        self.counts["deferred_steps"] += 1
+        self.counts["deferred_events"] += n_events
+        c.counts["events"] += n_events
+        if not heel:
+            return True
+        d.qpos[self.xq] += dx / self.deck_mass
+        d.qvel[self.xv] += dp / self.deck_mass
+        # every leg's length rate (the deck's change, the moved walkers') projected once
+        mujoco.mj_fwdPosition(m, d)
+        impulse, rate = c.project(c.all_legs)
+        work = 0.5 * impulse / cm.mass[c._owners] * rate
+        pos = work > 0.0
+        c.extra_work[c._owners[pos], 0] += work[pos]
+        c.extra_work[c._owners[~pos], 1] += work[~pos]
+        c.scan.fp[kn.FP_HAS_PREV] = 0.0
+        return True
