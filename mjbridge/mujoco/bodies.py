@@ -375,12 +375,22 @@ def joint_layout(m: mujoco.MjModel, p: int, prefixes: list[str] | None = None,
     """
     t = mujoco.mjtJoint
     qpos, dof, names = [], [], None
+    pres = [f"biped{j}/" if prefixes is None else prefixes[j] for j in range(p)]
+    every = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) or "" for i in range(m.njnt)]
+    # each prefix's joints (a name's first "/" ends its prefix), in joint order; a prefix
+    # without one ("" for a body compiled alone) is matched against every joint
+    grouped: dict[str, list[int]] = {}
+    for i, name in enumerate(every):
+        if "/" in name:
+            grouped.setdefault(name[:name.index("/") + 1], []).append(i)
     for j in range(p):
-        pre = f"biped{j}/" if prefixes is None else prefixes[j]
+        pre = pres[j]
         top = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{pre}{root}")
         qa, da, pos_names, vel_names = [], [], [], []
-        for i in range(m.njnt):
-            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) or ""
+        mine = (grouped.get(pre, []) if pre.count("/") == 1 and pre.endswith("/")
+                else range(m.njnt))
+        for i in mine:
+            name = every[i]
             if (not name.startswith(pre) or name[len(pre):] in ROOT_SLIDES
                     or not in_subtree(m, int(m.jnt_bodyid[i]), top)):
                 continue

@@ -244,10 +244,14 @@ def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
     model.eq_data[eq, 0] = LEG_LENGTH - model.tendon_length0[leg]
     # Centre-of-mass weights over each biped's subtree.
     weight = np.zeros((p, model.nbody))
-    for j in range(p):
-        members = [b for b in range(model.nbody) if _bodies.in_subtree(model, b, root[j])]
-        weight[j, members] = model.body_mass[members]
-        weight[j] /= weight[j].sum()
+    biped_of = {int(b): j for j, b in enumerate(root)}
+    for b in range(model.nbody):  # each body in the subtree of every biped root above it
+        a = b
+        while a > 0:
+            if a in biped_of:
+                weight[biped_of[a], b] = model.body_mass[b]
+            a = int(model.body_parentid[a])
+    weight /= weight.sum(axis=1, keepdims=True)
     deck = _surface.model_of(scenario.surface.kind).deck(model, scenario,
                                                          [prefix(j) for j in range(p)])
     if deck is not None and body.name != _bodies.POINT_MASS.name:
