@@ -1,6 +1,6 @@
 """Individual walkers on the MuJoCo engine: rebuilding the deck's crowd against parking walkers.
 
-Prints three tables:
+Prints four tables:
 
 1. the cost of one rebuild (``engine.open_crowd``: MjSpec build, compile, load) by deck size;
 2. MuJoCo's step cost (``mj_step``, RK4) of a model of ``on`` active bipeds plus ``parked``
@@ -10,10 +10,12 @@ Prints three tables:
 3. whole ramp runs (``walkers.ramp``) on the MuJoCo engine: wall time, the part spent
    rebuilding, the cost per walker per time unit on the deck, and beside it the analytic engine;
 4. the cost per walker per time unit of N walkers on the deck from t = 0 (the crowd of
-   ``bench_crowd.py``: the deck scaled with N), N = 10 .. 400, CPU seconds, against bare
-   ``mj_step`` calls of the same compiled crowd, as many as the run took (its grid steps, the
-   remainder steps after events and the events' re-steps): how much of the cost is MuJoCo's
-   stepping and how much this engine's layer.
+   ``bench_crowd.py``: the deck scaled with N), N = 10 .. 400, CPU seconds, with the events the
+   engine's rule picks (``mjbridge.mujoco.deferred``: exact below ``DEFERRED_FROM`` walkers,
+   deferred from it on) and the part spent building the crowd, against bare ``mj_step`` calls
+   of the same compiled crowd, as many as the run took (its grid steps, the remainder steps
+   after events and the events' re-steps): how much of the cost is MuJoCo's stepping and how
+   much this engine's layer; and beside it the same run with every event exact.
 
 Usage: ``python benchmarks/bench_mujoco_individual.py [--repeat N] [--only sizes]
 [--sizes 10 20 ...] [--duration T]``.
@@ -80,21 +82,22 @@ def parking_table(cases: list[tuple[int, int]], steps: int) -> None:
         print(f"| {on} | {parked} | {both * 1e6:.1f} | {alone * 1e6:.1f} | {both / alone:.2f} |")
 
 
-def _timed_run(sc: Scenario):
-    """The MuJoCo run of ``sc`` and the seconds it spent opening (rebuilding) crowds."""
+def _timed_run(sc: Scenario, clock=time.perf_counter, **kw):
+    """The MuJoCo run of ``sc`` and the seconds (of ``clock``) it spent opening (rebuilding)
+    crowds."""
     spent = [0.0]
     opened = eng.open_crowd
 
     def timed(*args, **kw):
-        t0 = time.perf_counter()
+        t0 = clock()
         try:
             return opened(*args, **kw)
         finally:
-            spent[0] += time.perf_counter() - t0
+            spent[0] += clock() - t0
 
     eng.open_crowd = timed
     try:
-        return ind.simulate_individual(sc), spent[0]
+        return ind.simulate_individual(sc, **kw), spent[0]
     finally:
         eng.open_crowd = opened
 
@@ -120,18 +123,26 @@ def size_table(sizes: list[int], duration: float) -> None:
     print(f"N individual walkers on the bridge from t = 0 (deck scaled with N), {duration:g} "
           "time units, h = 0.01; CPU seconds")
     print()
-    print("| N | footsteps | events per walker per time unit | whole-crowd steps per grid step "
-          "| MuJoCo engine [s] | µs / walker / time unit | raw mj_step, same steps [s] "
-          "| raw µs / walker / time unit | layer over raw |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    costs = []
+    print("| N | events | footsteps | events per walker per time unit "
+          "| whole-crowd steps per grid step | MuJoCo engine [s] | of it building the crowd [s] "
+          "| µs / walker / time unit | raw mj_step, same steps [s] "
+          "| raw µs / walker / time unit | layer over raw "
+          "| exact events: whole-crowd steps per grid step "
+          "| exact events: µs / walker / time unit |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    costs, exact_costs = [], []
+    grid = round(duration / 0.01)
     for n in sizes:
         sc = crowd(n, duration).with_updates({"run.engine": "mujoco"})
         t0 = time.process_time()
-        res = ind.simulate_individual(sc)
+        res, built = _timed_run(sc, time.process_time)
         cpu = time.process_time() - t0
         st = res.stats
         steps = int(st["mj_steps"]) + int(st["event_resteps"])
+        t0 = time.process_time()
+        ref = ind.simulate_individual(sc, coupling="exact")
+        cpu_exact = time.process_time() - t0
+        ref_steps = int(ref.stats["mj_steps"]) + int(ref.stats["event_resteps"])
         model, arrivals = draw_walkers(sc, sc.rng())
         state = initial_state(sc, model, sc.rng())
         ids = list(range(n))
@@ -141,13 +152,17 @@ def size_table(sizes: list[int], duration: float) -> None:
         for _ in range(steps):
             mujoco.mj_step(c.m, c.d)
         raw = time.process_time() - t0
-        grid = round(duration / sc.run.timestep)
         per = cpu / n / duration * 1e6
+        per_exact = cpu_exact / n / duration * 1e6
         costs.append(per)
-        print(f"| {n} | {res.footsteps.shape[0]} | {st['events'] / n / duration:.2f} "
-              f"| {steps / grid:.2f} | {cpu:.2f} | {per:.0f} | {raw:.2f} "
-              f"| {raw / n / duration * 1e6:.0f} | {cpu / raw - 1.0:+.0%} |", flush=True)
-    print(f"\nmax / min cost per walker per time unit: {max(costs) / min(costs):.2f}")
+        exact_costs.append(per_exact)
+        how = "deferred" if "deferred_events" in st else "exact"
+        print(f"| {n} | {how} | {res.footsteps.shape[0]} | {st['events'] / n / duration:.2f} "
+              f"| {steps / grid:.2f} | {cpu:.2f} | {built:.2f} | {per:.0f} | {raw:.2f} "
+              f"| {raw / n / duration * 1e6:.0f} | {cpu / raw - 1.0:+.0%} "
+              f"| {ref_steps / grid:.2f} | {per_exact:.0f} |", flush=True)
+    print(f"\nmax / min cost per walker per time unit: {max(costs) / min(costs):.2f} "
+          f"(every event exact: {max(exact_costs) / min(exact_costs):.2f})")
 
 
 def main() -> None:
