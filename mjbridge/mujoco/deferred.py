@@ -63,8 +63,10 @@ from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco.build import build
 
 # From this many walkers on the deck on, individual walkers' events are deferred (``auto``).
-# Below it the exact handling costs about as much per walker (1 + 2.4 N h whole-crowd steps per
-# grid step: 1.5 at N = 20, benchmarks/README.md) and stays the reference of every test.
+# Below it the exact handling (1 + 2.4 N h whole-crowd steps per grid step) costs about as much
+# per walker as a deferred event's one-walker run (measured at N = 20: 1572-2076 us per walker
+# per time unit exact, 1664-1916 deferred; at N = 32 deferred is cheaper; benchmarks/README.md)
+# and it stays the reference of every test.
 DEFERRED_FROM = 20
 COUPLINGS = ("auto", "exact", "deferred")
 # The guards a deferred step may hold: mid-stance and the step ends.
@@ -149,6 +151,9 @@ class Alone:
         self.crowd = _AloneCrowd(sc, one, build(sc, one))
         self.runner = _AloneRunner(self.crowd)
         a, m = self.crowd, self.crowd.m
+        if (m.nq, m.nv, m.na, m.nu, m.nmocap) != (3, 3, 0, 0, 0):
+            raise MjbridgeError("a deferred event's walker is the point-mass biped alone (its "
+                                "three slides)")
         self.root = int(a.cmj.root_body[0])
         self.dofs = a.cmj.root_dof[0]
         self.qadr = a.cmj.root_qpos[0]
@@ -188,8 +193,10 @@ class Alone:
         a.crowd.line_x[0] = c.crowd.line_x[j]
         # its state at t0 in the deck's frame
         _, x0, v0, acc = frame
-        mujoco.mj_resetData(m, d)
+        # (what mj_step reads of the data, all written: the walker's slides are its only
+        # joints; the solver's warm start is zeroed so that a run depends on its state alone)
         d.time = t0
+        d.qacc_warmstart[:] = 0.0
         com = qpos0[cm.root_qpos[j]] + cm.com_at_zero[j]
         com[0] -= x0
         d.qpos[self.qadr] = com - a.cmj.com_at_zero[0]

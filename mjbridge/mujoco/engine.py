@@ -78,7 +78,11 @@ and shooting do); below it, :func:`open_crowd` gives a loaded
 :meth:`~Crowd.leg_force`) and a :class:`Runner` advances it (:meth:`Runner.advance`).
 
 Individual walkers (``scenario.walkers``: arrivals, departures, falls of one walker) run in
-:mod:`mjbridge.mujoco.individual`, which rebuilds the crowd of the walkers on the deck.
+:mod:`mjbridge.mujoco.individual`, which rebuilds the crowd of the walkers on the deck; from
+:data:`.deferred.DEFERRED_FROM` walkers on a deck its events are deferred (``Crowd.deferred``,
+:mod:`mjbridge.mujoco.deferred`: the run loop hands a step's candidates to it, which handles
+them on one-walker runs and corrects the deck at the step's end, or leaves the step to the
+exact handling here).
 
 States enter and leave in the engines' shared layout (:class:`~mjbridge.core.CrowdState`), so
 both engines start from the same initial conditions and their results compare directly. Bodies

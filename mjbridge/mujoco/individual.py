@@ -19,6 +19,13 @@ rebuild costs 5-30 ms (5-50 walkers), 1.5-7 % of a ramp run's time; parking woul
 need every guard, projection and sample to skip the parked walkers (a second set of masks through
 the compiled scanner and jumps).
 
+**Events.** Each deck's mid-stances and heel strikes are handled exactly (re-steps of the whole
+deck's model, :meth:`.engine.Runner.advance`) below :data:`.deferred.DEFERRED_FROM` walkers on
+it, and deferred from there on (``coupling="auto"``; ``"exact"`` or ``"deferred"`` ask for one):
+each event's walker re-integrated alone over its grid step on a one-walker model, the deck and
+the legs corrected once per step (:mod:`mjbridge.mujoco.deferred`), so that an event costs the
+same whatever the crowd; ``stats`` then has ``deferred_events`` and ``alone_steps``.
+
 The state carried across a rebuild is the snapshot's: bodies' centres of mass and velocities
 (the legs' residual length rates projected out, as at every event), stance feet, plans, armed
 flags, last heel strikes and extra leg work; each leg is then held at its length at the rebuild.
