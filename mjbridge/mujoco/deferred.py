@@ -40,7 +40,9 @@ bound, from ``DEFERRED_FROM`` walkers on the deck on (``coupling="auto"``), or a
 (``"deferred"``); below it, and for every other case, each event is exact. A step in which a
 guard other than a mid-stance or step end crossed (a fall, a low leg force), or in which a
 walker's own run met anything but its mid-stance or step end, takes the exact handling as a
-whole (the step start is still saved), so falls are located exactly as before.
+whole (the step start is still saved), so falls are located exactly as before; so does a
+step whose crossing the walker alone does not meet (a guard within rounding of the step's
+end).
 
 **State.** Nothing persists between steps: every event loads its walker into the one-walker
 model afresh from the whole model's step-start state and tables. A checkpoint of a run needs
@@ -278,7 +280,9 @@ class Deferred:
         n_events = 0
         for j in sorted({j for _, j, *_ in cands}):
             status, rows, events = self.alone.run(c, j, t0, t1, qpos0, qvel0, frame)
-            if status != core.ST_DONE:
+            if status != core.ST_DONE or not events:
+                # (a fall, or a crossing the walker alone did not meet within the step: the
+                # whole crowd's re-steps decide)
                 self.counts["exact_steps"] += 1
                 return False
             n_events += events
