@@ -12,9 +12,7 @@ events is part of the controller layer. Raw stepping and the engine run alternat
 times, and the best time of each is reported (the machine's noise only ever adds time). Times are
 this process's CPU time (``time.process_time``), so that other work on a shared machine, which
 deschedules this process, does not count. The engine is also timed with its Python step loop
-(``USE_NATIVE = False``), and with every step a whole ``mj_step`` (``REUSE_START_FORWARD =
-False``: the first step after each event's step start not integrated from that start's own
-``mj_forward``), for comparison. Prints a markdown table (benchmarks/README.md).
+(``USE_NATIVE = False``), for comparison. Prints a markdown table (benchmarks/README.md).
 """
 
 from __future__ import annotations
@@ -46,16 +44,14 @@ def raw_step_seconds(sc: Scenario, steps: int, clock=time.process_time) -> float
     return clock() - t
 
 
-def _cpu(sc: Scenario, compiled: bool = True, reuse: bool = True) -> tuple[float, object]:
+def _cpu(sc: Scenario, compiled: bool = True) -> tuple[float, object]:
     mj_engine.USE_NATIVE = compiled
-    mj_engine.REUSE_START_FORWARD = reuse
     try:
         t = time.process_time()
         res = simulate(sc)
         return time.process_time() - t, res
     finally:
         mj_engine.USE_NATIVE = True
-        mj_engine.REUSE_START_FORWARD = True
 
 
 def measure(groups: int, pedestrians: float, duration: float, timestep: float,
@@ -69,11 +65,10 @@ def measure(groups: int, pedestrians: float, duration: float, timestep: float,
     a = simulate_fast(sc)
     t_analytic = time.process_time() - t
     simulate(sc.replace(run=RunParams(duration=2.0, timestep=timestep)))  # warm caches
-    best = dict(engine=np.inf, whole=np.inf, python=np.inf, raw=np.inf, raw_all=np.inf)
+    best = dict(engine=np.inf, python=np.inf, raw=np.inf, raw_all=np.inf)
     for _ in range(repeats):
         t_engine, res = _cpu(sc)
         best["engine"] = min(best["engine"], t_engine)
-        best["whole"] = min(best["whole"], _cpu(sc, reuse=False)[0])
         best["python"] = min(best["python"], _cpu(sc, compiled=False)[0])
         n_full = res.stats["mj_steps"]
         n_all = n_full + res.stats["event_resteps"]
@@ -111,17 +106,15 @@ def main() -> None:
     print(f"\nbridge, N = {args.pedestrians:g}, {args.duration:g} time units, "
           f"h = {args.timestep:g}, RK4; CPU seconds, best of {args.repeats}\n")
     print("| P | footsteps | events | re-steps / event | raw mj_step [s] | raw incl. re-steps [s] "
-          "| MuJoCo engine [s] | Python step loop [s] | analytic [s] | controller layer "
-          "| every step a whole mj_step [s] | controller layer then |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+          "| MuJoCo engine [s] | Python step loop [s] | analytic [s] | controller layer |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     rows = []
     for p in args.groups:
         r = measure(p, args.pedestrians, args.duration, args.timestep, args.repeats)
         rows.append(r)
         print(f"| {p} | {r['footsteps']} | {r['events']} | {r['resteps']:.2f} | {r['raw']:.3f} "
               f"| {r['raw_all']:.3f} | {r['engine']:.3f} | {r['python']:.3f} "
-              f"| {r['analytic']:.3f} | +{100 * (r['engine'] / r['raw'] - 1):.0f}% "
-              f"| {r['whole']:.3f} | +{100 * (r['whole'] / r['raw'] - 1):.0f}% |", flush=True)
+              f"| {r['analytic']:.3f} | +{100 * (r['engine'] / r['raw'] - 1):.0f}% |", flush=True)
     print()
     for r in rows:
         print(f"P = {r['P']}: controller layer adds {100 * (r['engine'] / r['raw'] - 1):.0f}% on "
