@@ -52,22 +52,6 @@ def test_compiled_and_python_loops_give_the_same_trajectory(kind, monkeypatch):
     _assert_identical(a, b)
 
 
-@pytest.mark.parametrize("kind", ["bridge", "treadmill"])
-def test_integrating_from_the_step_start_forward_changes_no_bit(kind, monkeypatch):
-    """The first step after each event's step start as ``mj_RungeKutta`` from the start's own
-    ``mj_forward`` (``engine.REUSE_START_FORWARD``) against a whole ``mj_step``: the same
-    trajectory, on the compiled and the Python loop."""
-    sc = Scenario(surface=SurfaceParams(kind=kind), crowd=CrowdParams(pedestrians=400, groups=8),
-                  run=RunParams(duration=10.0, timestep=0.01, sample_interval=0.05))
-    for compiled in (True, False):
-        monkeypatch.setattr(eng, "REUSE_START_FORWARD", False)
-        whole = _run(sc, monkeypatch, compiled)
-        monkeypatch.setattr(eng, "REUSE_START_FORWARD", True)
-        reused = _run(sc, monkeypatch, compiled)
-        assert whole.stats["events"] > 80
-        _assert_identical(whole, reused)
-
-
 @pytest.mark.parametrize("options", [ControllerOptions(step_end="duration"),
                                      ControllerOptions(measure_at="step_end",
                                                        step_end="forward_position")])

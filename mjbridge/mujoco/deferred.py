@@ -132,7 +132,6 @@ class _AloneRunner(eng.Runner):
     def __init__(self, crowd: eng.Crowd):
         super().__init__(crowd, None)
         self.records: list[np.ndarray] = []
-        self.reuse_forward = False  # (.engine.REUSE_START_FORWARD)
 
     def _log(self, records: np.ndarray) -> None:
         self.records.append(records.copy())

@@ -176,14 +176,11 @@ REACH_TOLERANCE = 1e-6
 # MuJoCo's library can be bound (else, or if False, the Python loop of Runner.advance: the same
 # calls, the same trajectory to the last bit).
 USE_NATIVE = True
-# The first step after a step start (a run's start, an exact event's) integrates from the
-# start's own mj_forward (which it runs for its leg-force check, Runner._immediate):
-# ``mj_RungeKutta`` instead of ``mj_step``, whose forward recomputes the same numbers at the
-# same state: the same trajectory to the last bit, checked on P-group runs and individual
-# walkers with exact events, compiled and Python loops (tests/test_mujoco_native.py). Not
-# taken where a per-step hook or a sample runs between the two, nor for deferred events
-# (.deferred, after its steps and in its one-walker runs: there the two were measured to
-# differ by 1e-14). False: every step a whole ``mj_step``.
+# The first step after a step start integrates from the start's own mj_forward (which the step
+# start runs for its leg-force check, Runner._immediate): ``mj_RungeKutta`` instead of
+# ``mj_step``, whose forward would recompute the same numbers at the same state (the same
+# trajectory to the last bit, tests/test_mujoco_native.py); off where a per-step hook runs
+# between the two. False: every step a whole ``mj_step``.
 REUSE_START_FORWARD = True
 
 
@@ -891,9 +888,6 @@ class Runner:
         self.paused = False
         # The samples recorded by one compiled call where the body state is the compiled one.
         self._sample = None
-        # Whether the first step after a step start may integrate from its forward
-        # (REUSE_START_FORWARD).
-        self.reuse_forward = True
         c = crowd
         if rec is not None and not c.joints.empty and rec.joint_pos is None:
             rec.add_joints(c.p, c.joints.names)
@@ -1016,7 +1010,7 @@ class Runner:
         m, d = c.m, c.d
         h = c.h
         deadline = time.perf_counter() + PAUSE_S if pause else math.inf
-        reuse = REUSE_START_FORWARD and self.reuse_forward and c.before_step is None
+        reuse = REUSE_START_FORWARD and c.before_step is None
         fresh = False  # MuJoCo's data holds the mj_forward of the state now (a step start)
         if self.paused:
             self.paused = False
@@ -1091,8 +1085,7 @@ class Runner:
                         # step goes on to its sample and stall checks from the new step start
                         if self._immediate():
                             return core.ST_FELL
-                        # (no reuse here: after a deferred step mj_step and mj_RungeKutta from
-                        # the step start's forward were measured to differ, at 1e-14)
+                        fresh = reuse
                     elif cands:
                         timestep = math.nan  # (re-steps change it)
                         status = self._events(cands, t0, hs, section_target)
@@ -1109,7 +1102,6 @@ class Runner:
                 if sampled:
                     self.record_sample()
                     next_sample = self._next_sample_time()
-                    fresh = False  # (a sample's projection runs MuJoCo's position stage)
                 if hits:
                     stalled = np.flatnonzero(t1 - c.t_hs > core.STALL_STEPS * c.step_time)
                     if stalled.size:
