@@ -176,12 +176,6 @@ REACH_TOLERANCE = 1e-6
 # MuJoCo's library can be bound (else, or if False, the Python loop of Runner.advance: the same
 # calls, the same trajectory to the last bit).
 USE_NATIVE = True
-# The first step after a step start integrates from the start's own mj_forward (which the step
-# start runs for its leg-force check, Runner._immediate): ``mj_RungeKutta`` instead of
-# ``mj_step``, whose forward would recompute the same numbers at the same state (the same
-# trajectory to the last bit, tests/test_mujoco_native.py); off where a per-step hook runs
-# between the two. False: every step a whole ``mj_step``.
-REUSE_START_FORWARD = True
 
 
 def _hook(runtime: _bodies.BodyRuntime, name: str):
@@ -1010,8 +1004,6 @@ class Runner:
         m, d = c.m, c.d
         h = c.h
         deadline = time.perf_counter() + PAUSE_S if pause else math.inf
-        reuse = REUSE_START_FORWARD and c.before_step is None
-        fresh = False  # MuJoCo's data holds the mj_forward of the state now (a step start)
         if self.paused:
             self.paused = False
         else:
@@ -1020,7 +1012,6 @@ class Runner:
             c.scan.fp[kn.FP_SECTION] = 1.0 if section_target > 0 else 0.0
             if self._immediate():
                 return core.ST_FELL
-            fresh = reuse
         scan, state0, before = c.scan, c.state0, c.before_step
         loop = c.native if before is None else None
         enforce = c.cmj.surface.enforce if c.cmj.surface.prescribed else None
@@ -1032,7 +1023,7 @@ class Runner:
         # The compiled loop (native.quiet_steps) makes the same calls until a step needs this
         # layer; the Python loop runs where it is not bound or a per-step hook is set.
         opt = m.opt
-        get_state, mj_step, runge_kutta = mujoco.mj_getState, mujoco.mj_step, mujoco.mj_RungeKutta
+        get_state, mj_step = mujoco.mj_getState, mujoco.mj_step
         kinematics, com_pos, com_vel = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_comVel
         scan_addressed, addr, dims, topo = kn.scan_addressed, scan.addr, scan.dims, scan.topo
         mode_step = kn.MODE_STEP
@@ -1040,8 +1031,7 @@ class Runner:
         try:
             while True:
                 if loop is not None:
-                    code = loop(t_stop, next_sample, h, fresh)
-                    fresh = False
+                    code = loop(t_stop, next_sample, h)
                     out = loop.out
                     steps += int(out[native.O_STEPS])
                     if code == native.Q_DONE:
@@ -1064,11 +1054,7 @@ class Runner:
                     get_state(m, d, state0, FULL)
                     if hs != timestep:
                         opt.timestep = timestep = hs
-                    if fresh:
-                        runge_kutta(m, d, 4)
-                        fresh = False
-                    else:
-                        mj_step(m, d)
+                    mj_step(m, d)
                     d.time = t1
                     if enforce is not None:
                         enforce(d)
@@ -1085,7 +1071,6 @@ class Runner:
                         # step goes on to its sample and stall checks from the new step start
                         if self._immediate():
                             return core.ST_FELL
-                        fresh = reuse
                     elif cands:
                         timestep = math.nan  # (re-steps change it)
                         status = self._events(cands, t0, hs, section_target)
@@ -1093,7 +1078,6 @@ class Runner:
                             return status
                         if self._immediate():
                             return core.ST_FELL
-                        fresh = reuse
                         continue
                     else:
                         scan.commit()

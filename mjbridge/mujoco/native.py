@@ -56,11 +56,9 @@ _jit = numba.njit(cache=True, fastmath=False)
 # Function slots of the address table ``fns``.
 F_STEP, F_GETSTATE, F_KINEMATICS, F_COMPOS, F_COMVEL = range(5)
 F_FORWARD, F_SOLVEM, F_INTEGRATEPOS, F_SETSTATE, F_FWDPOSITION, F_SUBTREEVEL = range(5, 11)
-F_RUNGEKUTTA = 11
-NFNS = 12
+NFNS = 11
 FUNCTIONS = ("mj_step", "mj_getState", "mj_kinematics", "mj_comPos", "mj_comVel", "mj_forward",
-             "mj_solveM", "mj_integratePos", "mj_setState", "mj_fwdPosition", "mj_subtreeVel",
-             "mj_RungeKutta")
+             "mj_solveM", "mj_integratePos", "mj_setState", "mj_fwdPosition", "mj_subtreeVel")
 # Slots of the integer table ``ptrs``: struct addresses, byte offsets, state signature.
 P_MODEL, P_DATA, P_OFF_TIME, P_OFF_EFC_FORCE, P_OFF_TIMESTEP, P_STATE0, P_SIG = range(7)
 P_SURF_QPOS, P_SURF_DOF, P_QPOS, P_QVEL = 7, 8, 9, 10
@@ -87,22 +85,6 @@ def call_md(typingctx, fn, m, d):
         fnty = ir.FunctionType(ir.VoidType(), [_I8P, _I8P])
         f = builder.inttoptr(args[0], fnty.as_pointer())
         builder.call(f, [builder.inttoptr(args[1], _I8P), builder.inttoptr(args[2], _I8P)])
-        return context.get_dummy_value()
-
-    return sig, codegen
-
-
-@intrinsic
-def call_mdn(typingctx, fn, m, d, n):
-    """``fn(m, d, n)`` for a C function ``void fn(const mjModel*, mjData*, int)`` by address."""
-    sig = types.void(types.int64, types.int64, types.int64, types.int64)
-
-    def codegen(context, builder, signature, args):
-        i32 = ir.IntType(32)
-        fnty = ir.FunctionType(ir.VoidType(), [_I8P, _I8P, i32])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(f, [builder.inttoptr(args[1], _I8P), builder.inttoptr(args[2], _I8P),
-                         builder.trunc(args[3], i32)])
         return context.get_dummy_value()
 
     return sig, codegen
@@ -180,7 +162,7 @@ def _f64(address):
 
 
 @_jit
-def quiet_steps(t_stop, next_sample, h, fns, ptrs, fpar, addr, dims, topo, out, fresh=0):
+def quiet_steps(t_stop, next_sample, h, fns, ptrs, fpar, addr, dims, topo, out):
     """MuJoCo steps on the time grid until one needs the engine's Python layer.
 
     Each step is the Python loop's (:meth:`mjbridge.mujoco.engine.Runner.advance`): the next
@@ -199,10 +181,6 @@ def quiet_steps(t_stop, next_sample, h, fns, ptrs, fpar, addr, dims, topo, out, 
         addr, dims, topo: the scanner's tables (:class:`mjbridge.mujoco.kernels.Scanner`).
         out: (NOUT,) output: the last step's ``t0``, ``hs``, ``t1``, scanner hits, and the number
             of steps taken.
-        fresh: 1 where MuJoCo's data holds an ``mj_forward`` of the state now (a step start,
-            :func:`start_step`): the first step integrates from it (``mj_RungeKutta``, the
-            integration ``mj_step`` runs after its own forward, which would recompute the same
-            numbers), the others are whole ``mj_step`` calls.
 
     Returns:
         ``Q_DONE`` if ``t_stop`` was reached (no step needs handling), ``Q_STEPPED`` if the last
@@ -233,11 +211,7 @@ def quiet_steps(t_stop, next_sample, h, fns, ptrs, fpar, addr, dims, topo, out, 
         _call_state(getstate, m, d, state0, spec)
         if hs != timestep[0]:
             timestep[0] = hs
-        if fresh:
-            call_mdn(fns[F_RUNGEKUTTA], m, d, 4)
-            fresh = 0
-        else:
-            call_md(step, m, d)
+        call_md(step, m, d)
         time[0] = t1
         if treadmill:
             ph = fpar[R_OMEGA] * t1 + fpar[R_PHASE]
@@ -425,9 +399,8 @@ class Status:
     library: str = ""
 
 
-# The C declarations the compiled calls are written for (:func:`call_md`, :func:`call_mdn`,
-# :func:`_call_state`, :func:`call_solvem`, :func:`call_integratepos`), as return and parameter
-# ABI classes; bind()
+# The C declarations the compiled calls are written for (:func:`call_md`, :func:`_call_state`,
+# :func:`call_solvem`, :func:`call_integratepos`), as return and parameter ABI classes; bind()
 # checks them against the declarations MuJoCo publishes (``mujoco.introspect.functions``).
 _MD = ("void", "ptr", "ptr")
 _STATE = ("void", "ptr", "ptr", "ptr", "i32")
@@ -435,8 +408,7 @@ DECLARATIONS = {"mj_step": _MD, "mj_getState": _STATE, "mj_kinematics": _MD, "mj
                 "mj_comVel": _MD, "mj_forward": _MD,
                 "mj_solveM": ("void", "ptr", "ptr", "ptr", "ptr", "i32"),
                 "mj_integratePos": ("void", "ptr", "ptr", "ptr", "f64"), "mj_setState": _STATE,
-                "mj_fwdPosition": _MD, "mj_subtreeVel": _MD,
-                "mj_RungeKutta": ("void", "ptr", "ptr", "i32")}
+                "mj_fwdPosition": _MD, "mj_subtreeVel": _MD}
 assert tuple(DECLARATIONS) == FUNCTIONS
 
 # C scalar types of MuJoCo's headers (mjtype.h) as ctypes and as ABI classes.
@@ -739,9 +711,8 @@ class Loop:
         """:func:`taylor` on this crowd's data (``d.time`` is left to the caller)."""
         taylor(self.fns, self.ptrs, self._qpos, self._qvel, self._qacc, self._scratch, dt)
 
-    def __call__(self, t_stop: float, next_sample: float, h: float, fresh: bool = False) -> int:
-        """:func:`quiet_steps` from the current state (``Q_*``; details in ``self.out``;
-        ``fresh``: the data holds the state's ``mj_forward``)."""
+    def __call__(self, t_stop: float, next_sample: float, h: float) -> int:
+        """:func:`quiet_steps` from the current state (``Q_*``; details in ``self.out``)."""
         s = self.scan
         return quiet_steps(t_stop, next_sample, h, self.fns, self.ptrs, self.fpar, s.addr,
-                           s.dims, s.topo, self.out, int(fresh))
+                           s.dims, s.topo, self.out)
