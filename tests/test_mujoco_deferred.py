@@ -62,6 +62,11 @@ def test_deferred_events_match_the_exact_handling():
     assert st["event_resteps"] == 0 and st["exact_steps"] == 0
     assert st["mj_steps"] == round(sc.run.duration / sc.run.timestep)
     assert st["alone_steps"] >= 2 * st["deferred_events"]  # its own step and its re-step(s)
+    # deterministic (the crowds' compiled models are cached between runs, the one-walker
+    # model is written whole at every event)
+    again = simulate_individual(sc, coupling="deferred")
+    for name in ("bridge_x", "body", "footsteps", "final_state"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(late, name), err_msg=name)
 
 
 def _deck(n: int, **updates) -> eng.Crowd:
