@@ -24,6 +24,8 @@ import numpy as np
 import pytest
 
 from mjbridge import units
+from mjbridge.analysis import forces
+from mjbridge.analysis import treadmill as tr
 from mjbridge.analysis.treadmill import equivalent_coefficients, momentum_coefficients
 from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco import bodies, body_legs
@@ -104,24 +106,21 @@ def _treadmill(body: str):
 @pytest.mark.parametrize("body", REDUCIBLE)
 def test_massless_body_damps_the_deck_as_the_point_mass(body, monkeypatch):
     """The damping per walker and added mass on a treadmill at 1.03 Hz, 2 cm (a short run: 250
-    time units, the last 200 measured; both runs see the same transient), by both routes: the
-    point mass's force law (which holds for a body whose centre of mass is at its hip) and the
-    momentum route every body's damping takes (analysis.treadmill.momentum_coefficients)."""
+    time units, the last 200 measured; both runs see the same transient), by the momentum route
+    every body's damping takes (analysis.treadmill.momentum_coefficients, which
+    ``equivalent_coefficients`` hands a body model's result to)."""
     pm = _treadmill(bodies.POINT_MASS.name)
     v = bodies.get(body).massless()
-    routes = (equivalent_coefficients, momentum_coefficients)
-    ref = [route(pm) for route in routes]
-    assert all(np.isfinite(r["damping"]) and abs(r["damping"]) > 0 for r in ref)
+    want = momentum_coefficients(pm)
+    assert np.isfinite(want["damping"]) and abs(want["damping"]) > 0
 
     def off(eps=None):
         if eps is not None:
             _with_leg_mass(eps, monkeypatch)
         r = _treadmill(v.name)
-        out = []
-        for route, want in zip(routes, ref, strict=True):
-            got = route(r)
-            out += [abs(got[k] - want[k]) / abs(want[k]) for k in ("damping", "mass")]
-        return np.array(out)
+        got = momentum_coefficients(r)
+        assert equivalent_coefficients(r) == got  # a body's result takes the momentum route
+        return np.array([abs(got[k] - want[k]) / abs(want[k]) for k in ("damping", "mass")])
 
     if body == "legs":
         eps = 1e-7
@@ -148,3 +147,25 @@ def test_the_momentum_route_agrees_with_the_point_mass_force_law():
     for k in ("damping", "mass"):
         assert abs(mom_f[k] - law_f[k]) < 5e-3 * abs(law_f[k])
         assert abs(mom[k] - mom_f[k]) < 1e-3 * abs(mom_f[k])  # converged at the default
+
+
+def test_the_momentum_route_measures_the_point_mass_work_on_the_treadmill():
+    """The work on the treadmill over the final window, int F Xdot dt, by the force law and by
+    the momentum route (the one a body's work takes): the same integral as the damping's, so the
+    same 2 % (the force law's trapezoid rule at samples every 0.1, see the test above)."""
+    r = _treadmill(bodies.POINT_MASS.name)
+    law = tr.surface_work(r)["work"]
+    mom = tr._momentum_projections(r, r.t >= r.end_time - tr.STEADY_WINDOW - 1e-9)[0]
+    assert law != 0.0 and abs(mom - law) < 0.02 * abs(law)
+
+
+@pytest.mark.parametrize("body", ["legs", "pelvis"])
+def test_a_body_result_refuses_the_point_mass_force_law(body):
+    """A body's legs and trunk push the surface their own way, so the point mass's leg-force law
+    at its centre of mass is refused (one line), and its work on a bridge (whose acceleration
+    the result does not hold) too; on a treadmill its work and coefficients take its momentum."""
+    r = eng.simulate(_bridge(body, duration=5.0))
+    with pytest.raises(MjbridgeError, match="point mass's law"):
+        forces.leg_force_rates(r)
+    with pytest.raises(MjbridgeError, match="momentum on a treadmill"):
+        tr.surface_work(r)

@@ -20,7 +20,6 @@ from mjbridge.analysis.floquet import floquet
 from mjbridge.analysis.treadmill import (
     STEADY_WINDOW,
     equivalent_coefficients,
-    momentum_coefficients,
     project_force,
 )
 from mjbridge.engines import runner, simulate
@@ -84,11 +83,8 @@ def _biped_damping(model, scenario, frequency, amplitude) -> Damping:
     if r.fell:
         return Damping(math.nan, math.nan, math.nan, "simulation",
                        {"fell": True, "fall_time": r.falls[0].time})
-    # a body model's force is its momentum's rate, not the point mass's force law at its
-    # centre of mass (analysis.treadmill.momentum_coefficients)
-    route = equivalent_coefficients if sc.run.body == "point-mass" else momentum_coefficients
-    c = route(r)
-    half = route(r, window=0.5 * STEADY_WINDOW)
+    c = equivalent_coefficients(r)  # a body model's: its momentum's rate
+    half = equivalent_coefficients(r, window=0.5 * STEADY_WINDOW)
     return Damping(c["damping"], c["mass"], abs(c["damping"] - half["damping"]),
                    "simulation", {"fell": False, "duration": sc.run.duration,
                                   "window": STEADY_WINDOW})

@@ -20,9 +20,21 @@ def _no_span(result: Result) -> None:
                           "moves differently under each foot)")
 
 
+def _point_mass(result: Result) -> None:
+    body = result.scenario.run.body
+    if body != "point-mass":
+        raise ResultError(
+            f"leg forces by the point mass's law do not apply to body {body!r}, whose legs and "
+            "trunk push the surface their own way (its force on a treadmill: "
+            "analysis.treadmill.momentum_coefficients; its joints' work: "
+            "analysis.metabolic.joint_work)")
+
+
 def leg_force_rates(result: Result) -> np.ndarray:
-    """(S, P) leg force per unit mass per unit leg length, lambda [g / l0] at each sample."""
+    """(S, P) leg force per unit mass per unit leg length, lambda [g / l0] at each sample (the
+    point-mass biped's law; a body model's result is refused)."""
     _no_span(result)
+    _point_mass(result)
     return get_engine("analytic").leg_force_rates(result)  # whichever engine ran it
 
 

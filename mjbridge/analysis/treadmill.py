@@ -2,7 +2,8 @@
 
 From saved runs only. The force of the walkers on the surface is the continuous leg force
 (:func:`mjbridge.analysis.forces.surface_force`) plus the lateral impulses of every push-off and
-heel strike (footstep table columns ``push_lateral`` and ``heel_lateral``).
+heel strike (footstep table columns ``push_lateral`` and ``heel_lateral``). A body model's
+force is its momentum's rate instead (:func:`momentum_coefficients`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 
 from mjbridge import units
 from mjbridge.analysis.forces import lateral_grf, surface_force
+from mjbridge.errors import ResultError
 from mjbridge.result import Result
 
 # A walker is locked 1:1 (one treadmill cycle per stride) when the treadmill phase at its
@@ -27,6 +29,10 @@ def _window(result: Result, window: float) -> np.ndarray:
 
 
 def _surface_motion(result: Result, t: np.ndarray):
+    """The treadmill's velocity and acceleration at ``t`` (refused for any other surface)."""
+    if result.scenario.surface.kind != "treadmill":
+        raise ResultError(f"a treadmill measure asked of a run on a "
+                          f"{result.scenario.surface.kind}")
     tm = result.scenario.surface.treadmill
     w = tm.angular_frequency
     ph = w * t + tm.phase
@@ -112,14 +118,15 @@ def phase_difference(result: Result, window: float = STEADY_WINDOW) -> float:
 def surface_work(result: Result, window: float = STEADY_WINDOW) -> dict:
     """Work done by the walkers on the surface over the final ``window`` [m_h g l0].
 
+    A body model's force is its momentum's rate (:func:`momentum_coefficients`, treadmill
+    only); its ``continuous`` part then holds its own impulses (e.g. the ``legs`` pins').
+
     Returns:
         ``{"work", "power", "continuous", "impulsive"}``: total, mean power [per time unit],
-        and the parts done by the continuous leg forces and by the step impulses.
+        and the parts done by the continuous leg forces and by the recorded step impulses.
     """
     sel = _window(result, window)
     t = result.t[sel]
-    force = surface_force(result)[sel]
-    cont = float(np.trapezoid(force * result.bridge_v[sel], t))
     steps = result.footsteps[result.footsteps[:, 0] >= t[0]]
     imp = steps[:, 8] + steps[:, 9]
     if result.scenario.surface.kind == "treadmill":
@@ -127,7 +134,18 @@ def surface_work(result: Result, window: float = STEADY_WINDOW) -> dict:
     else:
         vel = np.interp(steps[:, 0], result.t, result.bridge_v)
     impulsive = float(np.sum(imp * vel))
-    total = cont + impulsive
+    if _law_holds(result):
+        force = surface_force(result)[sel]
+        cont = float(np.trapezoid(force * result.bridge_v[sel], t))
+        total = cont + impulsive
+    else:
+        if result.scenario.surface.kind != "treadmill":
+            raise ResultError(
+                f"the work of body {result.scenario.run.body!r} on a surface is measured from "
+                "its momentum on a treadmill, whose acceleration is known; this result's "
+                f"surface is a {result.scenario.surface.kind}")
+        total = _momentum_projections(result, sel)[0]
+        cont = total - impulsive
     span = t[-1] - t[0] if t.size > 1 else 1.0
     return {"work": total, "power": total / span, "continuous": cont, "impulsive": impulsive}
 
@@ -170,10 +188,15 @@ def equivalent_coefficients(result: Result, window: float = STEADY_WINDOW) -> di
     al. 2011), with the step impulses as delta functions. Divided by the number of pedestrians.
     Negative ``c`` means the walker feeds energy into the surface.
 
+    A body model's result takes :func:`momentum_coefficients`: the point mass's force law at its
+    centre of mass is not its force.
+
     Returns:
         ``{"damping", "mass", "damping_si", "mass_si"}``: non-dimensional [m_h / time unit,
         m_h] and SI [N s/m, kg] per pedestrian.
     """
+    if not _law_holds(result):
+        return momentum_coefficients(result, window)
     sel = _window(result, window)
     t = result.t[sel]
     force = surface_force(result)[sel]
@@ -211,7 +234,25 @@ def momentum_coefficients(result: Result, window: float = STEADY_WINDOW) -> dict
     Returns:
         As :func:`equivalent_coefficients`.
     """
-    sel = _window(result, window)
+    fv, fa = _momentum_projections(result, _window(result, window))
+    t = result.t[_window(result, window)]
+    vel, acc = _surface_motion(result, t)
+    vv = np.trapezoid(vel * vel, t)
+    aa = np.trapezoid(acc * acc, t)
+    n = result.scenario.crowd.pedestrians
+    c, m = -fv / vv / n, -fa / aa / n
+    return {"damping": float(c), "mass": float(m), "damping_si": float(units.to_si(c, "damping")),
+            "mass_si": float(units.to_si(m, "mass"))}
+
+
+def _law_holds(result: Result) -> bool:
+    """Whether the walkers' force on the surface is the point mass's leg-force law."""
+    return result.scenario.run.body == "point-mass"
+
+
+def _momentum_projections(result: Result, sel: np.ndarray) -> tuple[float, float]:
+    """``(int F Xdot dt, int F Xddot dt)`` over the samples ``sel`` on a treadmill, with ``F =
+    -dP/dt`` (:func:`momentum_coefficients`)."""
     t = result.t[sel]
     p_walk = result.body[sel, :, 3] @ result.masses
     tm = result.scenario.surface.treadmill
@@ -230,9 +271,4 @@ def momentum_coefficients(result: Result, window: float = STEADY_WINDOW) -> dict
           - np.sum(imp * (vel[-1] - v_k)))
     fa = (-(p_walk[-1] * acc[-1] - p_walk[0] * acc[0]) + np.trapezoid(smooth * jerk, t)
           - np.sum(imp * (acc[-1] - a_k)))
-    vv = np.trapezoid(vel * vel, t)
-    aa = np.trapezoid(acc * acc, t)
-    n = result.scenario.crowd.pedestrians
-    c, m = -fv / vv / n, -fa / aa / n
-    return {"damping": float(c), "mass": float(m), "damping_si": float(units.to_si(c, "damping")),
-            "mass_si": float(units.to_si(m, "mass"))}
+    return float(fv), float(fa)
