@@ -557,21 +557,23 @@ def test_stopped_mujoco_individual_run_resumes_bit_for_bit(tmp_path):
     """Individual walkers arriving on the MuJoCo engine (each arrival rebuilds the crowd;
     paused at samples inside the stretches between rebuilds): stopped by SIGTERM, then
     resumed in a fresh process."""
-    args = [*MUJOCO_RAMP, "2,2,10", "--duration", "40"]
+    args = [*MUJOCO_RAMP, "2,1,20", "--duration", "120"]
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
 @pytest.mark.parametrize("body,args,stops", [
     ("point-mass", ["2,2,4", "--duration", "8"], (1.0, 5.0, 7.0)),
     ("pelvis", ["2,2,2", "--duration", "4", "--frequency-sd", "0"], (3.0,)),
-])
+    ("point-mass", ["20,2,4", "--duration", "6"], (2.0, 5.0)),
+], ids=["point mass", "pelvis", "deferred events"])
 def test_mujoco_individual_results_do_not_depend_on_where_they_pause(monkeypatch, tmp_path,
                                                                       body, args, stops):
     """Individual walkers on the MuJoCo engine paused at every sample and checkpointed at
     every pause, and never paused: the same result, array for array; so is a run stopped
     before the rebuild at t = 4, at the new deck's first pause (t = 5) or later, and resumed;
     for a body model (its joints' samples, its runtime's state and the state its deck was
-    opened with) too."""
+    opened with) too, and for decks of 20 walkers and more, whose events are deferred
+    (mjbridge.mujoco.deferred: their counts carried over)."""
     from mjbridge.mujoco import engine
 
     args = [*MUJOCO_RAMP, *args, "--body", body]
@@ -584,10 +586,14 @@ def test_mujoco_individual_results_do_not_depend_on_where_they_pause(monkeypatch
     assert main(["simulate", *args, "--no-progress", "--checkpoint", str(ck),
                  "--checkpoint-every", "1e-9", "--out", str(out)]) == 0
     assert_same(never, Result.load(out))
+    deferred = ("deferred_events", "deferred_steps", "exact_steps", "alone_steps")
+    assert ("deferred_events" in never.stats) == ("20,2,4" in args)
     for t_stop in stops:
         saved = stopped_at(monkeypatch, sc, ck, "mujoco-individual", t_stop)
         assert saved.t == pytest.approx(t_stop)
-        assert_same(resumed_from(sc, ck), never)
+        resumed = resumed_from(sc, ck)
+        assert_same(resumed, never)
+        assert [resumed.stats.get(k) for k in deferred] == [never.stats.get(k) for k in deferred]
 
 
 def test_mujoco_individual_results_do_not_depend_on_the_progress_bar():

@@ -19,6 +19,13 @@ rebuild costs 5-30 ms (5-50 walkers), 1.5-7 % of a ramp run's time; parking woul
 need every guard, projection and sample to skip the parked walkers (a second set of masks through
 the compiled scanner and jumps).
 
+**Events.** Each deck's mid-stances and heel strikes are handled exactly (re-steps of the whole
+deck's model, :meth:`.engine.Runner.advance`) below :data:`.deferred.DEFERRED_FROM` walkers on
+it, and deferred from there on (``coupling="auto"``; ``"exact"`` or ``"deferred"`` ask for one):
+each event's walker re-integrated alone over its grid step on a one-walker model, the deck and
+the legs corrected once per step (:mod:`mjbridge.mujoco.deferred`), so that an event costs the
+same whatever the crowd; ``stats`` then has ``deferred_events`` and ``alone_steps``.
+
 The state carried across a rebuild is the snapshot's: bodies' centres of mass and velocities
 (the legs' residual length rates projected out, as at every event), stance feet, plans, armed
 flags, last heel strikes and extra leg work; each leg is then held at its length at the rebuild.
@@ -69,7 +76,9 @@ from mjbridge.crowd import (
     grid_time,
     initial_state,
 )
+from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco import bodies as _bodies
+from mjbridge.mujoco import deferred as _deferred
 from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import shooting as _shooting
 from mjbridge.params import Scenario
@@ -163,7 +172,7 @@ class _Samples:
 
 def simulate_individual(scenario: Scenario, *, progress: bool = False,
                         model: CrowdModel | None = None, state: CrowdState | None = None,
-                        arrivals: np.ndarray | None = None) -> Result:
+                        arrivals: np.ndarray | None = None, coupling: str = "auto") -> Result:
     """Run a crowd of individual walkers (``scenario.walkers``) on the MuJoCo engine.
 
     Args:
@@ -172,6 +181,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         model, state, arrivals: walkers, their state at their arrival (times from it; the
             bridge's from t = 0) and arrival times, instead of the scenario's draws (such a run
             does not checkpoint).
+        coupling: each deck's events exact, deferred (:mod:`.deferred`: one walker alone, the
+            deck corrected once per step) or ``auto`` (:func:`.deferred.chosen`'s rule).
 
     Returns:
         The analytic engine's :class:`~mjbridge.result.Result` layout, ``engine="mujoco"``.
@@ -179,11 +190,12 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     session = checkpoint.session_for(scenario) if model is None else None
     saving = session is not None and session.path is not None
     with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
-        return _run(scenario, progress, model, state, arrivals, session, held)
+        return _run(scenario, progress, model, state, arrivals, coupling, session, held)
 
 
 def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
-         state: CrowdState | None, arrivals: np.ndarray | None, session, held) -> Result:
+         state: CrowdState | None, arrivals: np.ndarray | None, coupling: str, session,
+         held) -> Result:
     """:func:`simulate_individual` with its checkpoint ``session`` (or None) and ``held``, the
     signals held back to its pause points while it saves (else None)."""
     check_individual(scenario)
@@ -213,6 +225,10 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
     counts: dict[str, int] = {}
     rebuilds = 0
     stats_of: list[dict] = []  # each deck's body-model figures
+    if coupling not in _deferred.COUPLINGS:
+        raise MjbridgeError(f"unknown coupling {coupling!r}; choose from "
+                            f"{', '.join(_deferred.COUPLINGS)}")
+    alone = None  # the one-walker model of deferred events (compiled at the first such deck)
     deck = _empty_state(0.0, np.concatenate([state.y[:2], state.y[2 + NB * p:]]))
     crowd = runner = rec = None
     k0 = 0
@@ -232,14 +248,14 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
                                 wall0 + time.perf_counter() - start,
                                 lambda: _checkpoint(crowd, rec, deck, out, schedule, ids, falls,
                                                     crossed, counts, rebuilds, stats_of, k0,
-                                                    t_stop))
+                                                    t_stop, alone))
 
 
     wall0 = 0.0
     if session is not None and session.resume is not None:
-        (crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, wall0) = _restore(
+        (crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, alone, wall0) = _restore(
             session.loaded(CHECKPOINT_KIND), scenario, model, out, schedule, falls, crossed,
-            counts, stats_of)
+            counts, stats_of, coupling)
         status = _advance(runner, t_stop, pause_at)  # the stretch goes on to its stop
         t = float(crowd.d.time)
         if status != core.ST_FELL:
@@ -266,7 +282,7 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
             kept = {}
             if crowd is not None:
                 out.take(rec, np.array(ids, dtype=np.int64), k0)
-                _add_counts(counts, crowd.counts)
+                _add_counts(counts, _counts_of(crowd))
                 deck = crowd.snapshot()
                 if body.name != _bodies.POINT_MASS.name:
                     kept = {new: crowd.keep(old) for new, old in enumerate(keep)}
@@ -275,6 +291,10 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
             ids = [ids[i] for i in keep] + came
             crowd = eng.open_crowd(scenario, sub_model(model, ids), deck)
             crowd.resume(kept)  # the walkers who stay go on from their whole state
+            if _deferred.chosen(crowd, coupling):
+                if alone is None:
+                    alone = _deferred.Alone(scenario, model)
+                crowd.deferred = _deferred.Deferred(crowd, alone)
             rebuilds += 1
             rec = Recorder(scenario, len(ids))
             if out.joint_pos is None and not crowd.joints.empty:
@@ -302,7 +322,9 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
     ids_arr = np.array(ids, dtype=np.int64)
     final = crowd.snapshot()
     out.take(rec, ids_arr, k0)
-    _add_counts(counts, crowd.counts)
+    _add_counts(counts, _counts_of(crowd))
+    if alone is not None:
+        counts["alone_steps"] = alone.steps
     y_full = np.full(2 + NB * p + extra, np.nan)
     y_full[:2] = final.y[:2]
     y_full[2 + NB * p:] = final.y[2 + NB * len(ids):]
@@ -364,6 +386,13 @@ def _body_stats(decks: list[dict]) -> dict:
                 continue
             out[name] = max(out.get(name, -math.inf), float(value))
     return out
+
+
+def _counts_of(crowd: eng.Crowd) -> dict[str, int]:
+    """A deck's counts (its deferred events' too, where it defers them)."""
+    if crowd.deferred is None:
+        return crowd.counts
+    return {**crowd.counts, **crowd.deferred.counts}
 
 
 def _add_counts(total: dict[str, int], counts: dict[str, int]) -> None:
@@ -432,12 +461,13 @@ def _advance(runner: eng.Runner, t_stop: float, pause_at) -> int:
 
 
 def _checkpoint(crowd, rec, deck, out, schedule, ids, falls, crossed, counts, rebuilds,
-                stats_of, k0, t_stop) -> dict[str, np.ndarray]:
+                stats_of, k0, t_stop, alone) -> dict[str, np.ndarray]:
     """The arrays of a run paused in a stretch: the deck's crowd and recorder
     (:meth:`.engine.Crowd.checkpoint`), the state ``deck`` it was opened with, the whole
     crowd's samples and footsteps so far (``out``), and as JSON text the walkers on the deck,
-    the schedule, the falls, crossings, counts and body figures of earlier decks, and the
-    stretch's stop."""
+    the schedule, the falls, crossings, counts and body figures of earlier decks, the
+    stretch's stop and the deferred events' counts (:mod:`.deferred`, which keeps no other
+    state between steps)."""
     k = out.k
     arrays = {**crowd.checkpoint(), **rec.checkpoint()}
     arrays.update({f"deck_{a}": getattr(deck, a) for a in _DECK})
@@ -454,16 +484,21 @@ def _checkpoint(crowd, rec, deck, out, schedule, ids, falls, crossed, counts, re
             "falls": [[f.biped, f.time, f.reason] for f in falls], "crossed": crossed,
             "counts": counts, "stats_of": stats_of,
             "next": [schedule.next_arrival, schedule.next_departure], "queue": schedule.queue,
-            "departed": schedule.departed}
+            "departed": schedule.departed,
+            "deferred": None if crowd.deferred is None else crowd.deferred.counts,
+            "alone_steps": None if alone is None else alone.steps}
     arrays["walkers_json"] = np.frombuffer(json.dumps(text).encode(), dtype=np.uint8)
     return arrays
 
 
-def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, stats_of):
+def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, stats_of,
+             coupling):
     """Put a checkpoint (:func:`_checkpoint`) back: ``out``, ``schedule`` and the lists and
-    counts given are filled, the deck's crowd opened again from its state and its checkpoint
-    put back (as :meth:`.engine.MujocoRun.restore`). Returns ``(crowd, recorder, runner, deck
-    state, walkers on the deck, rebuilds, k0, the stretch's stop, wall time so far)``."""
+    counts given are filled, the deck's crowd opened again from its state (its events deferred
+    as the rebuild chose, ``coupling``) and its checkpoint put back (as
+    :meth:`.engine.MujocoRun.restore`). Returns ``(crowd, recorder, runner, deck state,
+    walkers on the deck, rebuilds, k0, the stretch's stop, the deferred events' one-walker
+    model or None, wall time so far)``."""
     def damaged():
         return checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (its walkers)")
 
@@ -484,6 +519,10 @@ def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, sta
         names = text["joint_names"]
         names = None if names is None else (tuple(map(str, names[0])), tuple(map(str, names[1])))
         rebuilds = int(text["rebuilds"])
+        deferred = text["deferred"]
+        deferred = None if deferred is None else {str(a): int(v) for a, v in deferred.items()}
+        alone_steps = text["alone_steps"]
+        alone_steps = None if alone_steps is None else int(alone_steps)
     except (ValueError, TypeError, KeyError, IndexError, AttributeError, UnicodeDecodeError):
         raise damaged() from None
     if (len(set(ids)) != len(ids) or any(not 0 <= i < p for i in ids)
@@ -519,9 +558,18 @@ def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, sta
     steps = loaded.array("out_steps", (sum(blocks), core.NFOOT))
     out.steps = list(np.split(steps, np.cumsum(blocks)[:-1])) if blocks else []
     crowd = eng.open_crowd(scenario, sub_model(model, ids), deck)
+    alone = None if alone_steps is None else _deferred.Alone(scenario, model)
+    if alone is not None:
+        alone.steps = alone_steps
+    if _deferred.chosen(crowd, coupling) != (deferred is not None) or (
+            deferred is not None and alone is None):
+        raise damaged()
+    if deferred is not None:
+        crowd.deferred = _deferred.Deferred(crowd, alone)
+        crowd.deferred.counts.update(deferred)
     rec = Recorder(scenario, n)
     runner = eng.Runner(crowd, rec)
     rec.restore(loaded)
     crowd.restore(loaded)
     runner.restore(loaded)
-    return crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, loaded.wall_seconds
+    return crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, alone, loaded.wall_seconds
