@@ -326,7 +326,7 @@ ACCURATE_CROSSING = ["--span", "millennium-north", "--engine", "accurate", "--ra
 def test_stopped_accurate_crossing_resumes_bit_for_bit(tmp_path):
     """Walkers crossing the north span on the accurate engine (paused inside its stretches):
     stopped by SIGTERM, then resumed."""
-    args = [*ACCURATE_CROSSING, "3,1,4", "--duration", "20"]
+    args = [*ACCURATE_CROSSING, "3,1,4", "--duration", "40"]
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
