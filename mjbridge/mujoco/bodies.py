@@ -17,9 +17,9 @@ A body model is a :class:`BodyModel` declaration (a frozen dataclass) registered
   :mod:`mjbridge.gait`) or ``"shooting"`` (Newton on the engine's open-loop step map,
   :mod:`mjbridge.mujoco.shooting`);
 * ``parameters``: rows ``(name, value, unit, source)`` documenting the model;
-* ``k2_factor``: the body's lateral position gain relative to the scenario's k2, by the one gain
-  rule of every body (:data:`GAIN_RULE`); the engine's controller plans with
-  :meth:`BodyModel.gains`.
+* ``k2_factor``, ``k3_factor``: the body's lateral position and velocity gains relative to the
+  scenario's k2 and k3, by the one gain rule of every body (:data:`GAIN_RULE`); the engine's
+  controller plans with :meth:`BodyModel.gains`.
 
 Adding a model is a new MJCF file plus a declaration passed to :func:`register` (see
 ``models/README.md``); the engine is not changed.
@@ -43,10 +43,13 @@ GAIT_METHODS = ("analytic", "shooting")
 GAIN_RULE = (
     "A body walks with the paper's gains where they give it the point mass's rigid-ground "
     "stability margin (its step map's largest Floquet multiplier at most the point mass's 0.681 "
-    "+ 0.02: paper preset, h = 0.01, MuJoCo engine); where they do not, its lateral position "
-    "gain k2 is moved to the value that makes that map most stable (the smallest largest "
-    "multiplier over k2, the other gains the paper's). A body declares the ratio to the "
-    "scenario's k2 (BodyModel.k2_factor); scripts/body_gains.py measures it.")
+    "+ 0.02: paper preset, h = 0.01, MuJoCo engine); where they do not, the fewest of its "
+    "lateral foot-placement gains move that give it that margin, each to the value that makes "
+    "that map most stable: the position gain k2 alone where some k2 does (the smallest largest "
+    "multiplier over k2, the other gains the paper's), else k2 and the velocity gain k3 "
+    "together (the smallest over a 0.1 grid of both). A body declares the ratios to the "
+    "scenario's k2 and k3 (BodyModel.k2_factor, k3_factor); scripts/body_gains.py measures "
+    "them.")
 
 
 class BodyRuntime:
@@ -171,6 +174,7 @@ class BodyModel:
             controller senses errors from it, and its Floquet map is the stride map.
         k2_factor: the body's lateral position gain relative to the scenario's k2 [1], found by
             :data:`GAIN_RULE` (``scripts/body_gains.py``); 1 for the point mass.
+        k3_factor: likewise its lateral velocity gain relative to the scenario's k3 [1].
         links_drawn: the model's own geoms draw its legs (leg links with joints), so videos
             draw no leg lines for it (:mod:`mjbridge.render`).
         spec_edit: a change made to each biped's spec after its MJCF is read (None: the file
@@ -192,6 +196,7 @@ class BodyModel:
     parameters: tuple[tuple[str, str, str, str], ...] = field(default_factory=tuple)
     step_width: float = 0.0
     k2_factor: float = 1.0
+    k3_factor: float = 1.0
     links_drawn: bool = False
     spec_edit: Callable[[mujoco.MjSpec], None] | None = None
     massless_edit: Callable[[mujoco.MjSpec], None] | None = None
@@ -205,10 +210,12 @@ class BodyModel:
                                 "by shooting")
 
     def gains(self, gains: Gains) -> Gains:
-        """The gains this body walks with: the scenario's, its k2 times ``k2_factor``."""
-        if self.k2_factor == 1.0:
+        """The gains this body walks with: the scenario's, its k2 times ``k2_factor`` and its k3
+        times ``k3_factor``."""
+        if self.k2_factor == 1.0 and self.k3_factor == 1.0:
             return gains
-        return dataclasses.replace(gains, k2=gains.k2 * self.k2_factor)
+        return dataclasses.replace(gains, k2=gains.k2 * self.k2_factor,
+                                   k3=gains.k3 * self.k3_factor)
 
     def massless(self) -> BodyModel:
         """This model with its extra parts massless and rigid (``massless_edit``): the point
@@ -224,7 +231,7 @@ class BodyModel:
             self, name=f"{self.name}/massless",
             description=f"{self.name} with its extra parts massless and rigid (a cross-check)",
             spec_edit=self.massless_edit, massless_edit=None, massless_fields=(),
-            gait="analytic", k2_factor=1.0, **dict(self.massless_fields))
+            gait="analytic", k2_factor=1.0, k3_factor=1.0, **dict(self.massless_fields))
         return register(variant)
 
     @property

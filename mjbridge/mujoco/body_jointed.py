@@ -132,12 +132,14 @@ CLEARANCE = 0.05  # swing-leg shortening at mid-swing, fraction of its length [1
 REPLAN_BLEND = 0.3  # time over which the swing target moves to a new plan [time units]
 RATE_DELTA = 1e-4  # central-difference step of the swing target's rates [time units]
 LOAD_ITERATIONS = 14  # loading: stance toe / leg sphere / centre of mass (error x ~0.15 each)
-# bodies.GAIN_RULE: the rigid-ground step map's largest multiplier (15 coordinates) against k2:
-# 1.0171 (k2 = 1.2), 1.0647 (1.7); before the friction moment was carried across the stance
-# hinges and taken off the swing shank, 1.141 (1.0), 1.016 (1.2), 1.023 (1.4), 1.056 (1.6),
-# 1.068 (1.8): above 1 at every k2 measured, smallest at 1.2 (scripts/body_gains.py; why:
-# scripts/jointed_unstable_mode.py, models/README.md).
-K2_FACTOR = 0.6  # k2 = 1.2 with the paper's gains
+# bodies.GAIN_RULE: with k3 the paper's 2, the rigid-ground step map's largest multiplier (15
+# coordinates) is above 1 at every k2 measured (1.0171 at k2 = 1.2, 1.0647 at 1.7, 1.0767 at the
+# paper's 2; before the friction moment was carried across the stance hinges and taken off the
+# swing shank 1.141 (1.0), 1.016 (1.2), 1.023 (1.4), 1.056 (1.6), 1.068 (1.8)), so k2 and k3
+# move together: the smallest largest multiplier over a 0.1 grid of both is 0.3865 at
+# (k2, k3) = (2.2, 2.5) (scripts/body_gains.py --lateral; why: models/README.md).
+K2_FACTOR = 1.1  # k2 = 2.2 with the paper's gains
+K3_FACTOR = 1.25  # k3 = 2.5 with the paper's gains
 
 
 @numba.njit(cache=True)
@@ -658,6 +660,7 @@ JOINTED_MODEL = register(BodyModel(
     gait="shooting",
     step_width=STEP_WIDTH,
     k2_factor=K2_FACTOR,
+    k3_factor=K3_FACTOR,
     parameters=(
         ("HAT mass (pelvis, trunk, head, arms)", f"{HAT_MASS}", "m_h", "Winter 2009 Table 4.1"),
         ("HAT centre of mass above the hips", f"{HAT_COM}", "l0", "Winter 2009 Table 4.1"),
@@ -684,6 +687,8 @@ JOINTED_MODEL = register(BodyModel(
         ("swing servo natural frequency", f"{SWING_OMEGA}", "1/sqrt(l0/g)", "choice"),
         ("swing clearance", f"{CLEARANCE}", "l0 fraction", "choice"),
         ("lateral position gain k2 / scenario's k2", f"{K2_FACTOR}", "1",
+         "bodies.GAIN_RULE"),
+        ("lateral velocity gain k3 / scenario's k3", f"{K3_FACTOR}", "1",
          "bodies.GAIN_RULE"),
     ),
 ))
@@ -731,7 +736,7 @@ def light_legs(fraction: float, pelvis_body: bool = False) -> BodyModel:
     """The ``jointed`` model with its legs at ``fraction`` of their mass (the rest lumped at
     the hips; :func:`_light_legs_edit`), registered as ``jointed/legs-{fraction}`` (or, on the
     ``pelvis`` model's rigid body, ``jointed/pelvis-{fraction}``, walking with the pelvis's
-    k2): the leg-mass cross-checks of ``scripts/jointed_unstable_mode.py`` and
+    k2 and k3): the leg-mass cross-checks of ``scripts/jointed_unstable_mode.py`` and
     ``tests/test_mujoco_jointed.py``."""
     if not 0.0 < fraction <= 1.0:
         raise MjbridgeError(f"light legs: fraction must be in (0, 1]; got {fraction}")
@@ -741,4 +746,5 @@ def light_legs(fraction: float, pelvis_body: bool = False) -> BodyModel:
         description=f"jointed, legs at {fraction:g} of their mass"
                     + (" on the pelvis model's rigid body" if pelvis_body else ""),
         spec_edit=_light_legs_edit(fraction, pelvis_body),
-        k2_factor=PELVIS_MODEL.k2_factor if pelvis_body else JOINTED_MODEL.k2_factor))
+        k2_factor=PELVIS_MODEL.k2_factor if pelvis_body else JOINTED_MODEL.k2_factor,
+        k3_factor=PELVIS_MODEL.k3_factor if pelvis_body else JOINTED_MODEL.k3_factor))
