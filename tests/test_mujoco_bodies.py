@@ -253,16 +253,18 @@ def test_pelvis_stride_multipliers_are_the_step_maps_squared():
 # ---------------------------------------------------------------------- the gain rule
 @pytest.mark.parametrize("body", BODIES)
 def test_each_body_plans_with_the_gain_rule_s_gains(body):
-    """The engine's controller takes the scenario's gains with the body's k2 factor (the gain
-    rule, bodies.GAIN_RULE): the paper's k2 = 2 for the point mass and legs, 1.7 for the pelvis;
-    k1, k3, k4 are the scenario's."""
+    """The engine's controller takes the scenario's gains with the body's k2 and k3 factors (the
+    gain rule, bodies.GAIN_RULE): the paper's k2 = k3 = 2 for the point mass and legs, k2 = 1.7
+    for the pelvis, k2 = 1.7 and k3 = 2.1 for the jointed body; k1, k4 are the scenario's."""
     sc = _scenario(body)
     model, state = setup(sc)
     crowd = open_crowd(sc, model, state)
     g = crowd.controller.gains
-    assert (g.k1, g.k3, g.k4) == (sc.gains.k1, sc.gains.k3, sc.gains.k4)
+    assert (g.k1, g.k4) == (sc.gains.k1, sc.gains.k4)
     assert g.k2 == pytest.approx(sc.gains.k2 * bodies.get(body).k2_factor, rel=1e-15)
-    assert bodies.get("point-mass").k2_factor == 1.0
+    assert g.k3 == pytest.approx(sc.gains.k3 * bodies.get(body).k3_factor, rel=1e-15)
+    assert bodies.get("point-mass").k2_factor == bodies.get("point-mass").k3_factor == 1.0
+    assert bodies.get("pelvis").k3_factor == 1.0
 
 
 @pytest.mark.slow
@@ -287,3 +289,29 @@ def test_gain_rule_gives_the_pelvis_its_most_stable_lateral_gain():
     assert best < ref
     assert best < mod.largest("pelvis", k2 - 0.1)
     assert best < mod.largest("pelvis", k2 + 0.1)
+
+
+@pytest.mark.slow
+def test_gain_rule_gives_the_jointed_body_its_lateral_gains():
+    """bodies.GAIN_RULE for the jointed body (scripts/body_gains.py --lateral): with the paper's
+    k3 = 2 no k2 makes its rigid-ground step map stable (1.2, the best of the former k2 grid,
+    and the paper's 2 both above 1), so k3 is raised by the least 0.1 step that, with its most
+    stable k2, gives the point mass's margin within 0.03: k3 = 2.1, k2 = 1.7 (0.706, smaller
+    than 0.05 to either side of k2)."""
+    import importlib.util
+    from pathlib import Path
+
+    from mjbridge.params import Gains
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "body_gains.py"
+    spec = importlib.util.spec_from_file_location("body_gains", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.largest("jointed", 1.2, 2.0) > 1.0
+    assert mod.largest("jointed", 2.0, 2.0) > 1.0
+    g = bodies.get("jointed").gains(Gains())
+    assert (g.k2, g.k3) == (pytest.approx(1.7, rel=1e-12), pytest.approx(2.1, rel=1e-12))
+    best = mod.largest("jointed", g.k2, g.k3)
+    assert best < 0.681 + 0.03
+    assert best < mod.largest("jointed", g.k2 - 0.05, g.k3)
+    assert best < mod.largest("jointed", g.k2 + 0.05, g.k3)

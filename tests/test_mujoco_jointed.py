@@ -236,3 +236,28 @@ def test_joint_work_cost_charges_each_joints_work_with_margarias_efficiencies():
                                run=RunParams(duration=6.0, engine="mujoco", body="pelvis")))
     c = metabolic.joint_work_cost(pelvis, window=4.0)
     assert c["joints"] == 0.0 and c["total"] == c["rest"] + c["impulses"]
+
+
+def test_a_lateral_velocity_error_dies_out_at_the_step_maps_rate():
+    """The body walks stably on rigid ground: a lateral velocity error of 0.01 at mid-stance
+    (the step map's ``xdot``) has shrunk to below 0.44 of itself, in every coordinate, eight
+    steps later.
+
+    The bound: the map's Jacobian at its fixed point with the body's gains (k2 = 1.7, k3 = 2.1;
+    largest multiplier 0.706, measured: ``python scripts/body_gains.py --lateral``) takes a unit
+    ``xdot`` error to 0.219 in 8 steps (its largest coordinate; 0.706^8 = 0.062 times the
+    transient of the non-normal map); 0.44 is twice that, for the error's quadratic terms
+    (relative size O(0.01)). With the former k2 = 1.2 and the paper's k3 = 2 (multiplier
+    1.017) the error does not shrink and this fails. Both runs start on the shooting
+    orbit, so their difference is the error alone."""
+    from mjbridge.analysis.floquet import SectionMap
+
+    smap = SectionMap(_scenario())
+    s = smap.nominal()
+    e = np.zeros(s.size)
+    e[smap.names.index("xdot")] = 0.01
+    a, b = s.copy(), s + e
+    for _ in range(8):
+        a, b = smap(a), smap(b)
+    ratio = np.abs(smap.difference(b, a)).max() / 0.01
+    assert ratio < 0.44, ratio

@@ -138,8 +138,8 @@ LOAD_ITERATIONS = 14  # loading: stance toe / leg sphere / centre of mass (error
 # swing shank 1.141 (1.0), 1.016 (1.2), 1.023 (1.4), 1.056 (1.6), 1.068 (1.8)), so k2 and k3
 # move together: the smallest largest multiplier over a 0.1 grid of both is 0.3865 at
 # (k2, k3) = (2.2, 2.5) (scripts/body_gains.py --lateral; why: models/README.md).
-K2_FACTOR = 1.1  # k2 = 2.2 with the paper's gains
-K3_FACTOR = 1.25  # k3 = 2.5 with the paper's gains
+K2_FACTOR = 0.85  # k2 = 1.7 with the paper's gains (the pelvis model's)
+K3_FACTOR = 1.05  # k3 = 2.1 with the paper's gains
 
 
 @numba.njit(cache=True)
