@@ -9,9 +9,8 @@ for 20 time units, one biped, and on the Millennium deck with N = 400 in P = 4 g
 draws the right leg's hip abduction, hip flexion and knee angle, their torques (the result's
 ``joint_force``, per unit mass) and mechanical power over one stride, heel strike to heel
 strike of the right foot, against the fraction of the stride. Rigid ground: the stride from the
-third right heel strike. The deck: the last whole stride of group 0 before the first fall,
-which the body does not escape there (``models/README.md``, Jointed), labelled with its time;
-the plot says when the run ended. Every number comes from the saved result's arrays.
+third right heel strike. The deck: the last whole stride of group 0 before the run ended (a
+fall or its 300 time units), labelled with its time; the plot says how the run ended. Every number comes from the saved result's arrays.
 """
 
 from __future__ import annotations

@@ -2,11 +2,12 @@
 
 Usage::
 
-    python scripts/jointed_unstable_mode.py [--k2 1.2] [--fractions 1 0.5 0.1] [--quick]
+    python scripts/jointed_unstable_mode.py [--k2 1.2] [--k3 2] [--fractions 1 0.5 0.1] [--quick]
 
 Rigid ground, paper preset, h = 0.01, MuJoCo engine, ``floquet(..., map="step")`` with the
-lateral position gain k2 given exactly (the body's ``k2_factor`` divided out, as
-``scripts/body_gains.py``). It prints
+lateral gains k2 and k3 given exactly (the body's ``k2_factor`` and ``k3_factor`` divided out,
+as ``scripts/body_gains.py``; the defaults are the former k2 = 1.2 with the paper's k3 = 2,
+where the map is unstable). It prints
 
 1. the eigenvector of the largest multiplier over the map's 15 coordinates (lateral centre of
    mass ``x_rel``, ``xdot``; forward ``ydot``; trunk rotation vector and angular velocity; the
@@ -35,11 +36,12 @@ from mjbridge.mujoco import bodies, body_jointed
 from mjbridge.params import Gains, RunParams, Scenario, SurfaceParams
 
 
-def step_map(body: str, k2: float):
-    """The rigid-ground step map's Floquet result of ``body`` walking with lateral gain ``k2``."""
-    factor = bodies.get(body).k2_factor
+def step_map(body: str, k2: float, k3: float = 2.0):
+    """The rigid-ground step map's Floquet result of ``body`` walking with lateral gains ``k2``
+    and ``k3``."""
+    b = bodies.get(body)
     sc = Scenario(surface=SurfaceParams(kind="ground"), run=RunParams(engine="mujoco", body=body),
-                  gains=Gains(k2=k2 / factor))
+                  gains=Gains(k2=k2 / b.k2_factor, k3=k3 / b.k3_factor))
     return floquet(sc, map="step")
 
 
@@ -51,11 +53,12 @@ def world_lateral(body: str, jac: np.ndarray) -> np.ndarray:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--k2", type=float, default=1.2)
+    ap.add_argument("--k3", type=float, default=2.0)
     ap.add_argument("--fractions", type=float, nargs="+", default=[1.0, 0.5, 0.1])
     ap.add_argument("--quick", action="store_true", help="items 1-3 only")
     args = ap.parse_args()
 
-    r = step_map("jointed", args.k2)
+    r = step_map("jointed", args.k2, args.k3)
     w, v = np.linalg.eig(r.jacobian)
     i = int(np.argmax(np.abs(w)))
     vec = v[:, i] / v[np.argmax(np.abs(v[:, i])), i]
@@ -72,7 +75,7 @@ def main() -> None:
     print(f"| jointed | {world_lateral('jointed', r.jacobian)[0, 1]:+.4f}, "
           f"{world_lateral('jointed', r.jacobian)[1, 1]:+.4f} |")
     for body in ("pelvis", "point-mass"):
-        rb = step_map(body, args.k2)
+        rb = step_map(body, args.k2, args.k3)
         col = world_lateral(body, rb.jacobian)[:, 1]
         print(f"| {body} (largest abs(mu) {rb.max_abs:.4f}) | {col[0]:+.4f}, {col[1]:+.4f} |")
     if args.quick:
@@ -84,7 +87,7 @@ def main() -> None:
         row = []
         for k2 in (args.k2, 1.7):
             try:
-                row.append(f"{step_map(name, k2).max_abs:.4f}")
+                row.append(f"{step_map(name, k2, args.k3).max_abs:.4f}")
             except MjbridgeError as exc:  # a fall or no fixed point: say which
                 row.append(f"({exc})")
         print(f"| {frac:g} | {row[0]} | {row[1]} |", flush=True)

@@ -62,13 +62,11 @@ def test_impulses_conserve_lateral_momentum(body):
         np.testing.assert_allclose(extra @ d.qvel, 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("body", [
-    pytest.param(b, marks=pytest.mark.xfail(
-        strict=True, reason="the jointed body's stance hinges now carry the foot's friction "
-        "moment, and its held leg length strays 1.6e-6 l0 at a sample (the soft leg "
-        "constraint under its larger push-off); not yet explained")) if b == "jointed" else b
-    for b in BODIES])
+@pytest.mark.parametrize("body", BODIES)
 def test_legs_hold_their_length_while_walking(body):
+    """Every sample of 8 time units on rigid ground: the stance leg tendon at its held length
+    within 1e-6 l0 (the soft leg constraint's error; the jointed body's largest is 1.9e-7 with
+    its stable gains, 1.6e-6 it was with the former k2 = 1.2, k3 = 2, whose gait drifted)."""
     sc = _scenario(body, kind="ground", n=1.0, p=1, duration=8.0)
     model, state = setup(sc)
     crowd = open_crowd(sc, model, state)
@@ -294,8 +292,8 @@ def test_gain_rule_gives_the_pelvis_its_most_stable_lateral_gain():
 @pytest.mark.slow
 def test_gain_rule_gives_the_jointed_body_its_lateral_gains():
     """bodies.GAIN_RULE for the jointed body (scripts/body_gains.py --lateral): with the paper's
-    k3 = 2 no k2 makes its rigid-ground step map stable (1.2, the best of the former k2 grid,
-    and the paper's 2 both above 1), so k3 is raised by the least 0.1 step that, with its most
+    k3 = 2 no k2 gives its rigid-ground step map the margin (1.2, the best of the former k2
+    grid, and the paper's 2 both above 1), so k3 is raised by the least 0.1 step that, with its most
     stable k2, gives the point mass's margin within 0.03: k3 = 2.1, k2 = 1.7 (0.706, smaller
     than 0.05 to either side of k2)."""
     import importlib.util

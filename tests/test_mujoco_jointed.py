@@ -43,11 +43,17 @@ def test_leg_inverse_kinematics_puts_the_foot_on_the_target():
 
 def test_walks_on_rigid_ground_on_its_nominal_feet():
     """Thirty time units (18 steps) on rigid ground with the body's gains: no fall, the feet
-    alternate sides about one step width apart and one step length ahead.
+    alternate sides about one step width apart and one step length ahead, and the step width
+    holds still.
 
-    The bound: the gait drifts slowly off the shooting orbit (its step map's largest multiplier
-    at the body's k2 = 1.2 is 1.016, measured), by up to 0.004 l0 in width and 0.003 l0 in
-    length over these steps (measured at k2 = 1.2 and 1.4); 0.01 l0 bounds both."""
+    The bounds: the shooting orbit's feet are 0.17 l0 apart to within 0.001 (its heel strikes
+    land the toe 0.16919 apart, measured over 300 time units: sd 4.7e-6), so 0.01 bounds width
+    and length. The start is off the closed-loop orbit (the first widths swing by 0.003 about
+    it), and the stable step map (largest multiplier 0.706) shrinks that: its Jacobian takes a
+    unit lateral velocity error to 0.219 in 8 steps (0.706^8 = 0.062 times the transient of
+    the non-normal map), so the widths of the last 8 steps spread by less than 0.25 of the
+    spread of the 8 before (measured 0.07); with the former k2 = 1.2, k3 = 2 (multiplier
+    1.016) they drifted by 0.004 over these steps."""
     sc = _scenario(duration=30.0)
     res = simulate(sc)
     assert not res.falls
@@ -55,6 +61,7 @@ def test_walks_on_rigid_ground_on_its_nominal_feet():
     assert len(feet) >= 17
     width = np.abs(np.diff(feet[:, 0]))
     np.testing.assert_allclose(width, STEP_WIDTH, atol=0.01)
+    assert np.ptp(width[-8:]) < 0.25 * np.ptp(width[-16:-8])
     assert np.all(np.sign(np.diff(feet[:, 0]))[1:] == -np.sign(np.diff(feet[:, 0]))[:-1])
     np.testing.assert_allclose(np.diff(feet[:, 1]), sc.biped.speed / sc.biped.step_frequency,
                                atol=0.01)

@@ -43,13 +43,13 @@ GAIT_METHODS = ("analytic", "shooting")
 GAIN_RULE = (
     "A body walks with the paper's gains where they give it the point mass's rigid-ground "
     "stability margin (its step map's largest Floquet multiplier at most the point mass's 0.681 "
-    "+ 0.02: paper preset, h = 0.01, MuJoCo engine); where they do not, the fewest of its "
-    "lateral foot-placement gains move that give it that margin, each to the value that makes "
-    "that map most stable: the position gain k2 alone where some k2 does (the smallest largest "
-    "multiplier over k2, the other gains the paper's), else k2 and the velocity gain k3 "
-    "together (the smallest over a 0.1 grid of both). A body declares the ratios to the "
-    "scenario's k2 and k3 (BodyModel.k2_factor, k3_factor); scripts/body_gains.py measures "
-    "them.")
+    "+ 0.02: paper preset, h = 0.01, MuJoCo engine); where they do not, its lateral position "
+    "gain k2 is moved to the value that makes that map most stable (the smallest largest "
+    "multiplier over k2, the other gains the paper's). Where no k2 gives the margin, the "
+    "lateral velocity gain k3 is raised as well, by the least "
+    "step of 0.1 from the paper's 2 at which the most stable k2 (0.05 grid) gives the point "
+    "mass's margin within 0.03. A body declares the ratios to the scenario's k2 and k3 "
+    "(BodyModel.k2_factor, k3_factor); scripts/body_gains.py measures them.")
 
 
 class BodyRuntime:

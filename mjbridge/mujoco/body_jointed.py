@@ -132,12 +132,11 @@ CLEARANCE = 0.05  # swing-leg shortening at mid-swing, fraction of its length [1
 REPLAN_BLEND = 0.3  # time over which the swing target moves to a new plan [time units]
 RATE_DELTA = 1e-4  # central-difference step of the swing target's rates [time units]
 LOAD_ITERATIONS = 14  # loading: stance toe / leg sphere / centre of mass (error x ~0.15 each)
-# bodies.GAIN_RULE: with k3 the paper's 2, the rigid-ground step map's largest multiplier (15
-# coordinates) is above 1 at every k2 measured (1.0171 at k2 = 1.2, 1.0647 at 1.7, 1.0767 at the
-# paper's 2; before the friction moment was carried across the stance hinges and taken off the
-# swing shank 1.141 (1.0), 1.016 (1.2), 1.023 (1.4), 1.056 (1.6), 1.068 (1.8)), so k2 and k3
-# move together: the smallest largest multiplier over a 0.1 grid of both is 0.3865 at
-# (k2, k3) = (2.2, 2.5) (scripts/body_gains.py --lateral; why: models/README.md).
+# bodies.GAIN_RULE: with k3 the paper's 2 the rigid-ground step map's largest multiplier (15
+# coordinates) is above 1 at every k2 measured (1.0171 at k2 = 1.2, 1.0238 at 1.4, 1.0647 at
+# 1.7, 1.0767 at the paper's 2), so k3 is raised by the rule's least 0.1 step, 2.1, where the
+# most stable k2 is 1.7 (0.7062; 0.7140 at 1.65, 0.8064 at 1.75): scripts/body_gains.py
+# --lateral; why the velocity gain: models/README.md, Jointed.
 K2_FACTOR = 0.85  # k2 = 1.7 with the paper's gains (the pelvis model's)
 K3_FACTOR = 1.05  # k3 = 2.1 with the paper's gains
 
