@@ -10,7 +10,8 @@ draws the right leg's hip abduction, hip flexion and knee angle, their torques (
 ``joint_force``, per unit mass) and mechanical power over one stride, heel strike to heel
 strike of the right foot, against the fraction of the stride. Rigid ground: the stride from the
 third right heel strike. The deck: the last whole stride of group 0 before the run ended (a
-fall or its 300 time units), labelled with its time; the plot says how the run ended. Every number comes from the saved result's arrays.
+fall or its 300 time units), labelled with its time; the plot says how the run ended. Every
+number comes from the saved result's arrays.
 """
 
 from __future__ import annotations
