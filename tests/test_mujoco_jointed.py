@@ -43,11 +43,17 @@ def test_leg_inverse_kinematics_puts_the_foot_on_the_target():
 
 def test_walks_on_rigid_ground_on_its_nominal_feet():
     """Thirty time units (18 steps) on rigid ground with the body's gains: no fall, the feet
-    alternate sides about one step width apart and one step length ahead.
+    alternate sides about one step width apart and one step length ahead, and the step width
+    holds still.
 
-    The bound: the gait drifts slowly off the shooting orbit (its step map's largest multiplier
-    at the body's k2 = 1.2 is 1.016, measured), by up to 0.004 l0 in width and 0.003 l0 in
-    length over these steps (measured at k2 = 1.2 and 1.4); 0.01 l0 bounds both."""
+    The bounds: the shooting orbit's feet are 0.17 l0 apart to within 0.001 (its heel strikes
+    land the toe 0.16919 apart, measured over 300 time units: sd 4.7e-6), so 0.01 bounds width
+    and length. The start is off the closed-loop orbit (the first widths swing by 0.003 about
+    it), and the stable step map (largest multiplier 0.706) shrinks that: its Jacobian takes a
+    unit lateral velocity error to 0.219 in 8 steps (0.706^8 = 0.062 times the transient of
+    the non-normal map), so the widths of the last 8 steps spread by less than 0.25 of the
+    spread of the 8 before (measured 0.07); with the former k2 = 1.2, k3 = 2 (multiplier
+    1.016) they drifted by 0.004 over these steps."""
     sc = _scenario(duration=30.0)
     res = simulate(sc)
     assert not res.falls
@@ -55,6 +61,7 @@ def test_walks_on_rigid_ground_on_its_nominal_feet():
     assert len(feet) >= 17
     width = np.abs(np.diff(feet[:, 0]))
     np.testing.assert_allclose(width, STEP_WIDTH, atol=0.01)
+    assert np.ptp(width[-8:]) < 0.25 * np.ptp(width[-16:-8])
     assert np.all(np.sign(np.diff(feet[:, 0]))[1:] == -np.sign(np.diff(feet[:, 0]))[:-1])
     np.testing.assert_allclose(np.diff(feet[:, 1]), sc.biped.speed / sc.biped.step_frequency,
                                atol=0.01)
@@ -236,3 +243,28 @@ def test_joint_work_cost_charges_each_joints_work_with_margarias_efficiencies():
                                run=RunParams(duration=6.0, engine="mujoco", body="pelvis")))
     c = metabolic.joint_work_cost(pelvis, window=4.0)
     assert c["joints"] == 0.0 and c["total"] == c["rest"] + c["impulses"]
+
+
+def test_a_lateral_velocity_error_dies_out_at_the_step_maps_rate():
+    """The body walks stably on rigid ground: a lateral velocity error of 0.01 at mid-stance
+    (the step map's ``xdot``) has shrunk to below 0.44 of itself, in every coordinate, eight
+    steps later.
+
+    The bound: the map's Jacobian at its fixed point with the body's gains (k2 = 1.7, k3 = 2.1;
+    largest multiplier 0.706, measured: ``python scripts/body_gains.py --lateral``) takes a unit
+    ``xdot`` error to 0.219 in 8 steps (its largest coordinate; 0.706^8 = 0.062 times the
+    transient of the non-normal map); 0.44 is twice that, for the error's quadratic terms
+    (relative size O(0.01)). With the former k2 = 1.2 and the paper's k3 = 2 (multiplier
+    1.017) the error does not shrink and this fails. Both runs start on the shooting
+    orbit, so their difference is the error alone."""
+    from mjbridge.analysis.floquet import SectionMap
+
+    smap = SectionMap(_scenario())
+    s = smap.nominal()
+    e = np.zeros(s.size)
+    e[smap.names.index("xdot")] = 0.01
+    a, b = s.copy(), s + e
+    for _ in range(8):
+        a, b = smap(a), smap(b)
+    ratio = np.abs(smap.difference(b, a)).max() / 0.01
+    assert ratio < 0.44, ratio
