@@ -51,16 +51,12 @@ def check_checkpoints(scenario: Scenario) -> str:
     """
     run = scenario.run
     if run.engine == "mujoco":
-        if scenario.walker.model != "biped":
-            raise unsupported(f"the {scenario.walker.model} walker model on the mujoco engine "
-                              "(its P-group bipeds checkpoint)")
-        if scenario.walkers.enabled:
-            raise unsupported("individual walkers on the mujoco engine (each arrival, departure "
-                              "and fall rebuilds the crowd; its P-group bipeds checkpoint)")
+        if scenario.walker.model != "biped":  # the pendulum walkers (mjbridge.mujoco.lateral)
+            return "mujoco-lateral"
         refusal = get_engine(run.engine).checkpoint_refusal(scenario)
         if refusal is not None:
             raise unsupported(refusal)
-        return "mujoco-crowd"
+        return "mujoco-individual" if scenario.walkers.enabled else "mujoco-crowd"
     if run.engine not in ("analytic", "accurate"):
         raise unsupported(f"the {run.engine} engine (the analytic, accurate and mujoco engines' "
                           "runs checkpoint)")
@@ -68,11 +64,7 @@ def check_checkpoints(scenario: Scenario) -> str:
         return "analytic-deck"
     if scenario.walkers.enabled:
         if scenario.surface.kind == "span":
-            if run.engine == "accurate":
-                raise unsupported("walkers crossing a span on the accurate engine (its "
-                                  "solve_ivp stretches have no pause point; the analytic "
-                                  "engine's crossing checkpoints)")
-            return "analytic-crossing"
+            return f"{run.engine}-crossing"
         return "analytic-individual"
     return f"{run.engine}-crowd"
 

@@ -6,9 +6,11 @@
 * SIGINT and SIGTERM sent to a running ``mjbridge simulate`` end it within a few seconds with
   exit code 130 or 143, leave no result and no partial file, and leave a checkpoint from which
   ``--resume`` finishes the run with the uninterrupted run's result, array for array;
-* the MuJoCo engine's P-group runs (point mass, ``legs`` and ``pelvis`` bodies) pause at samples:
+* the MuJoCo engine's runs (P groups of every body, individual walkers) pause at samples:
   pausing at every one and checkpointing at every pause changes no array, and a run stopped, or
-  resumed in a fresh process from an early checkpoint, ends with the uninterrupted result;
+  resumed in a fresh process from an early checkpoint, ends with the uninterrupted result; so
+  do the pendulum walkers on MuJoCo (paused at every step) and the accurate engine's crossing
+  (paused at events inside its stretches), stopped and resumed where pausing is new;
 * checkpoints are checked when read: another scenario's, another format version, a damaged file
   or a result file is refused in one line (exit 2).
 
@@ -215,13 +217,15 @@ def stop_and_resume(tmp_path: Path, args: list[str], sig: int, reference: Scenar
 
 def _kind(args: list[str]) -> str:
     if "mujoco" in args:
-        return "mujoco-crowd"
+        if "--walker" in args:
+            return "mujoco-lateral"
+        return "mujoco-individual" if "--ramp" in args else "mujoco-crowd"
     if "--walker" in args:
         return "analytic-deck"
+    if "--span" in args and "--ramp" in args:
+        return "accurate-crossing" if "accurate" in args else "analytic-crossing"
     if "accurate" in args:
         return "accurate-crowd"
-    if "--span" in args and "--ramp" in args:
-        return "analytic-crossing"
     return "analytic-individual" if "--individual" in args or "--ramp" in args \
         else "analytic-crowd"
 
@@ -316,6 +320,47 @@ def test_a_crossing_stopped_after_crossings_and_a_fall_resumes_bit_for_bit(
     assert fell == [12] and saved.arrays["fall_biped"].tolist() == fell
 
 
+ACCURATE_CROSSING = ["--span", "millennium-north", "--engine", "accurate", "--ramp"]
+
+
+def test_stopped_accurate_crossing_resumes_bit_for_bit(tmp_path):
+    """Walkers crossing the north span on the accurate engine (paused inside its stretches):
+    stopped by SIGTERM, then resumed."""
+    args = [*ACCURATE_CROSSING, "3,1,4", "--duration", "40"]
+    stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
+
+
+def test_accurate_crossing_does_not_depend_on_where_it_pauses(monkeypatch, tmp_path):
+    """The accurate engine's crossing pauses inside its stretches (at events,
+    mjbridge.analytic.accurate.PAUSE_S): pausing at every event and never give the same result,
+    array for array, and so does a run stopped inside a stretch (its end and the walkers'
+    extra work kept) or between two, and resumed."""
+    from mjbridge.analytic import accurate
+
+    sc = heavy_scenario([*ACCURATE_CROSSING, "2,1,2", "--duration", "6"])
+    monkeypatch.setattr(accurate, "PAUSE_S", math.inf)
+    never = simulate(sc)
+    monkeypatch.setattr(accurate, "PAUSE_S", 0.0)
+    statuses = []
+    advance = accurate.advance_accurate
+
+    def counted(*args, **kwargs):
+        out = advance(*args, **kwargs)
+        statuses.append(out[0])
+        return out
+
+    monkeypatch.setattr(accurate, "advance_accurate", counted)
+    every = simulate(sc)
+    assert statuses.count(accurate.core.ST_PAUSED) > never.stats["footsteps"]
+    assert_same(every, never)
+    for t_stop, within in ((1.0, True), (4.0, False)):  # (stretches end at t = 2, 4)
+        ck = tmp_path / f"{t_stop}.npz"
+        saved = stopped_at(monkeypatch, sc, ck, "accurate-crossing", t_stop)
+        assert math.isnan(saved.arrays["stretch"][0]) != within
+        assert (saved.arrays["deck_extra_work"].shape[0] > 0) == within
+        assert_same(resumed_from(sc, ck), never)
+
+
 MUJOCO_GROUPS = ["--engine", "mujoco", "--pedestrians", "40", "--groups", "4"]
 
 
@@ -327,7 +372,45 @@ def test_stopped_mujoco_run_resumes_bit_for_bit(tmp_path):
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
-@pytest.mark.parametrize("body", ["point-mass", "legs", "pelvis"])
+_SIGNAL_IN_CALLBACK = """
+import signal, sys
+from mjbridge.mujoco import body_pelvis
+calls = [0]
+servo = body_pelvis.PelvisRuntime.servo_forces
+def counted(self):
+    calls[0] += 1
+    if calls[0] == 200:
+        signal.raise_signal(signal.SIGTERM)
+    servo(self)
+body_pelvis.PelvisRuntime.servo_forces = counted
+from mjbridge.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_signal_inside_a_body_callback_ends_the_run_with_its_exit_code(tmp_path):
+    """The pelvis and jointed bodies' servos run in MuJoCo's passive-force callback, where a
+    signal's exception would be MuJoCo's fatal error (exit code 1): SIGTERM raised inside it
+    ends the run with 143 all the same, and no result."""
+    out = tmp_path / "r.npz"
+    proc = subprocess.run([sys.executable, "-c", _SIGNAL_IN_CALLBACK, "simulate",
+                           *MUJOCO_GROUPS, "--body", "pelvis", "--duration", "20",
+                           "--no-progress", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, env=_env(tmp_path))
+    assert proc.returncode == 143, proc.stderr[-2000:]
+    assert "Python exception" not in proc.stderr and not out.exists()
+
+
+@pytest.mark.slow
+def test_stopped_jointed_run_resumes_bit_for_bit(tmp_path):
+    """The jointed body's P groups on the MuJoCo engine: stopped by SIGINT, then resumed in a
+    fresh process (slow: each process first shoots the body's nominal gait, about 10 s; the
+    default tests pause it at every sample and check its runtime's declared state)."""
+    args = [*MUJOCO_GROUPS, "--body", "jointed", "--duration", "60"]
+    stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
+
+
+@pytest.mark.parametrize("body", ["point-mass", "legs", "pelvis", "jointed"])
 def test_mujoco_results_do_not_depend_on_where_they_pause(body, monkeypatch, tmp_path):
     """A MuJoCo run paused at every sample and checkpointed at every pause
     (``--checkpoint-every 1e-9``), and one never paused: the same result, array for array;
@@ -356,7 +439,8 @@ def test_mujoco_results_do_not_depend_on_where_they_pause(body, monkeypatch, tmp
     assert_same(never, Result.load(out))
 
 
-@pytest.mark.parametrize("body", ["legs", "pelvis"])
+@pytest.mark.parametrize("body", ["legs", "pelvis",
+                                  pytest.param("jointed", marks=pytest.mark.slow)])
 def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_path):
     """A body model's run resumed in a fresh process from its first checkpoint (its servo's and
     stance legs' state, the hip sites and gains it moved) ends with the uninterrupted run's
@@ -384,6 +468,140 @@ def test_mujoco_body_resumes_from_an_early_checkpoint(body, monkeypatch, tmp_pat
                   "--out", str(out))
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert_same(Result.load(tmp_path / "whole.npz"), Result.load(out))
+
+
+def test_a_body_runtime_declares_the_state_a_run_changes():
+    """A MuJoCo checkpoint keeps a body runtime's declared state (its ``CHECKPOINTED``) and a
+    resumed run rebuilds the rest as a fresh run of the scenario does, so every attribute a run
+    changes must be declared: after 3 time units (steps on both sides), each undeclared
+    attribute of every body's runtime equals a freshly started run's."""
+    from mjbridge.mujoco import bodies, engine
+
+    for body in ("legs", "pelvis", "jointed"):
+        sc = heavy_scenario([*MUJOCO_GROUPS, "--body", body, "--duration", "3"])
+        fresh = engine.MUJOCO.start(sc).crowd.body_runtime
+        before = {k: np.array(v, copy=True) for k, v in vars(fresh).items()
+                  if isinstance(v, (np.ndarray, float, int))}
+        run = engine.MUJOCO.start(sc)
+        assert run.advance(3.0) == engine.core.ST_DONE
+        rt = run.crowd.body_runtime
+        declared = bodies.checkpointed(type(rt))
+        changed = [k for k, v in before.items()
+                   if not np.array_equal(v, np.asarray(getattr(rt, k)), equal_nan=True)]
+        assert changed and set(changed) <= set(declared), (body, changed, declared)
+        assert not [k for k, v in vars(rt).items() if k != "crowd" and k not in before
+                    and k not in declared and not isinstance(v, tuple)], body
+
+
+def stopped_at(monkeypatch, sc: Scenario, ck: Path, kind: str, t_stop: float):
+    """Run ``sc`` saving checkpoints to ``ck``, stopped (KeyboardInterrupt) at its first pause
+    point at or after ``t_stop``, where it saves one; returns that checkpoint, read back."""
+    from mjbridge import checkpoint
+
+    def stop(self, held, kind, t, wall, arrays):
+        if t >= t_stop:
+            self.save(kind, t, wall, arrays())
+            raise KeyboardInterrupt
+
+    with monkeypatch.context() as mp:
+        mp.setattr(checkpoint.Session, "pause_point", stop)
+        with checkpoint.session(sc, ck, math.inf, None), pytest.raises(KeyboardInterrupt):
+            simulate(sc)
+    return load(ck, kind, sc)
+
+
+def resumed_from(sc: Scenario, ck: Path) -> Result:
+    from mjbridge import checkpoint
+
+    with checkpoint.session(sc, None, math.inf, ck):
+        return simulate(sc)
+
+
+MUJOCO_LATERAL = ["--engine", "mujoco", "--walker"]
+
+
+@pytest.mark.parametrize("args,stops", [
+    ([*HEAVY, *MUJOCO_LATERAL, "hof", "--ramp", "4,1,4", "--duration", "6"], (2.0, 4.0)),
+    ([*MUJOCO_LATERAL, "hof-timing", "--span", "millennium-north", "--ramp", "3,1,2",
+      "--duration", "4"], (1.0,)),
+], ids=["hof ramp", "hof-timing crossing a span"])
+def test_mujoco_lateral_results_do_not_depend_on_where_they_pause(monkeypatch, tmp_path, args,
+                                                                   stops):
+    """The pendulum walkers on MuJoCo (mjbridge.mujoco.lateral) pause at every grid step:
+    stopped there and resumed, mid-run (the step's end prepared) and at an arrival (t = 4:
+    the next step prepared afresh), or crossing a span (the ties following the walkers'
+    places), each gives the uninterrupted result, array for array."""
+    sc = heavy_scenario(args)
+    whole = simulate(sc)
+    for t_stop in stops:
+        ck = tmp_path / f"{t_stop}.npz"
+        saved = stopped_at(monkeypatch, sc, ck, "mujoco-lateral", t_stop)
+        assert saved.t == pytest.approx(t_stop)
+        # the pause points' two kinds: the step start prepared, or (after an arrival) not
+        assert saved.arrays["loop_ints"][-1] == (0 if t_stop == 4.0 else 1)
+        assert_same(resumed_from(sc, ck), whole)
+
+
+def test_stopped_mujoco_lateral_run_resumes_bit_for_bit(tmp_path):
+    """hof's walkers arriving on a heavy deck on the MuJoCo engine: stopped by SIGINT, then
+    resumed in a fresh process (its freshly compiled model's feet, leg targets and warm start
+    from the checkpoint)."""
+    args = [*HEAVY, *MUJOCO_LATERAL, "hof", "--ramp", "4,1,5", "--duration", "8"]
+    stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
+
+
+MUJOCO_RAMP = [*HEAVY, "--engine", "mujoco", "--ramp"]
+
+
+def test_stopped_mujoco_individual_run_resumes_bit_for_bit(tmp_path):
+    """Individual walkers arriving on the MuJoCo engine (each arrival rebuilds the crowd;
+    paused at samples inside the stretches between rebuilds): stopped by SIGTERM, then
+    resumed in a fresh process."""
+    args = [*MUJOCO_RAMP, "2,1,20", "--duration", "120"]
+    stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
+
+
+@pytest.mark.parametrize("body,args,stops", [
+    ("point-mass", ["2,2,4", "--duration", "8"], (1.0, 5.0, 7.0)),
+    ("pelvis", ["2,2,2", "--duration", "4", "--frequency-sd", "0"], (3.0,)),
+    ("point-mass", ["20,2,4", "--duration", "6"], (2.0, 5.0)),
+], ids=["point mass", "pelvis", "deferred events"])
+def test_mujoco_individual_results_do_not_depend_on_where_they_pause(monkeypatch, tmp_path,
+                                                                      body, args, stops):
+    """Individual walkers on the MuJoCo engine paused at every sample and checkpointed at
+    every pause, and never paused: the same result, array for array; so is a run stopped
+    before the rebuild at t = 4, at the new deck's first pause (t = 5) or later, and resumed;
+    for a body model (its joints' samples, its runtime's state and the state its deck was
+    opened with) too, and for decks of 20 walkers and more, whose events are deferred
+    (mjbridge.mujoco.deferred: their counts carried over)."""
+    from mjbridge.mujoco import engine
+
+    args = [*MUJOCO_RAMP, *args, "--body", body]
+    sc = heavy_scenario(args)
+    monkeypatch.setattr(engine, "PAUSE_S", math.inf)
+    never = simulate(sc)
+    assert never.stats["rebuilds"] == 2
+    monkeypatch.setattr(engine, "PAUSE_S", 0.0)
+    out, ck = tmp_path / "r.npz", tmp_path / "c.npz"
+    assert main(["simulate", *args, "--no-progress", "--checkpoint", str(ck),
+                 "--checkpoint-every", "1e-9", "--out", str(out)]) == 0
+    assert_same(never, Result.load(out))
+    deferred = ("deferred_events", "deferred_steps", "exact_steps", "alone_steps")
+    assert ("deferred_events" in never.stats) == ("20,2,4" in args)
+    for t_stop in stops:
+        saved = stopped_at(monkeypatch, sc, ck, "mujoco-individual", t_stop)
+        assert saved.t == pytest.approx(t_stop)
+        resumed = resumed_from(sc, ck)
+        assert_same(resumed, never)
+        assert [resumed.stats.get(k) for k in deferred] == [never.stats.get(k) for k in deferred]
+
+
+def test_mujoco_individual_results_do_not_depend_on_the_progress_bar():
+    """The bar moves at the runner's pauses, not at stops of its own (a stop restarts the
+    step's leg compensation: 3e-10 l0 apart over 45 time units when the bar cut the run every
+    20)."""
+    sc = heavy_scenario([*MUJOCO_RAMP, "2,2,100", "--duration", "24"])
+    assert_same(simulate(sc), simulate(sc, progress=True))
 
 
 def heavy_scenario(args: list[str]) -> Scenario:
@@ -447,18 +665,20 @@ def test_damaged_or_foreign_checkpoints_are_refused(tmp_path, capsys):
         assert err.count("\n") == 1 and err.startswith("mjbridge: error:"), err
 
 
-def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
-    """No silent run without checkpoints: on the MuJoCo engine the jointed body (its runtime
-    declares no state for them), individual walkers and a lateral walker model, and walkers
-    crossing a span on the accurate engine, refuse --checkpoint before anything runs."""
+def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys, monkeypatch):
+    """No silent run without checkpoints: every engine path of ``simulate`` checkpoints, but a
+    MuJoCo body model whose runtime does not declare its state between steps
+    (``CHECKPOINTED``, :func:`mjbridge.mujoco.bodies.checkpointed`) cannot, as P groups or as
+    individual walkers: it refuses --checkpoint in one line before anything runs."""
+    from mjbridge.mujoco import body_jointed
+
+    monkeypatch.delattr(body_jointed.JointedRuntime, "CHECKPOINTED")
     ck = str(tmp_path / "c.npz")
-    for extra in (["--engine", "mujoco", "--body", "jointed"],
-                  ["--engine", "mujoco", "--ramp", "2,2,10"],
-                  ["--walker", "hof", "--engine", "mujoco"],
-                  ["--span", "millennium-north", "--ramp", "2,2,10", "--engine", "accurate"]):
-        assert main(["simulate", "--duration", "5", *extra, "--checkpoint", ck]) == 2
+    for extra in (["--body", "jointed"], ["--body", "jointed", "--ramp", "2,2,10"]):
+        assert main(["simulate", "--duration", "5", "--engine", "mujoco", *extra,
+                     "--checkpoint", ck]) == 2
         err = capsys.readouterr().err
-        assert "not available" in err and err.count("\n") == 1
+        assert "not available" in err and "not declared" in err and err.count("\n") == 1
     assert not Path(ck).exists()
 
 
@@ -466,14 +686,18 @@ def test_paths_without_checkpoints_refuse_them_at_once(tmp_path, capsys):
 SLOW_RUNS = {
     "mujoco groups": ["simulate", "--engine", "mujoco", "--pedestrians", "40", "--groups", "4",
                       "--duration", "2000"],
-    "mujoco individual": ["simulate", "--engine", "mujoco", "--ramp", "4,2,10",
-                          "--duration", "2000"],
+    "mujoco individual": ["simulate", "--engine", "mujoco", "--ramp", "4,1,20",
+                          "--duration", "400"],
     "mujoco body": ["simulate", "--engine", "mujoco", "--body", "pelvis", "--pedestrians", "8",
                     "--groups", "2", "--duration", "2000"],
     "accurate groups": ["simulate", "--engine", "accurate", "--pedestrians", "40", "--groups",
                         "4", "--duration", "20000"],
-    "span crossing": ["simulate", "--span", "millennium-north", "--ramp", "20,20,20",
-                      "--duration", "20000"],
+    "span crossing": ["simulate", "--span", "millennium-north", "--ramp", "20,2,20",
+                      "--duration", "2000"],
+    "accurate span crossing": ["simulate", "--engine", "accurate", "--span", "millennium-north",
+                               "--ramp", "4,1,20", "--duration", "400"],
+    "mujoco jointed": ["simulate", "--engine", "mujoco", "--body", "jointed", "--pedestrians",
+                       "8", "--groups", "2", "--duration", "2000"],
     "span placed": ["simulate", "--span", "millennium-north", "--pedestrians", "40",
                     "--groups", "40", "--duration", "20000"],
     "P = 2000 groups": ["simulate", *HEAVY, "--pedestrians", "2000", "--groups", "2000",
