@@ -33,6 +33,7 @@ from mjbridge.walkers.base import (  # noqa: F401  (the kernels' vocabulary, re-
     EVENT_SIG,
     FORCE_SIG,
     RATES_SIG,
+    SHIFT_SIG,
     Kernels,
     _mat,
     _vec,
@@ -48,6 +49,7 @@ STATE_SLOTS = 6  # per-walker slots of Result.final_state
 _FORCE_T = types.FunctionType(FORCE_SIG)
 _RATES_T = types.FunctionType(RATES_SIG)
 _EVENT_T = types.FunctionType(EVENT_SIG)
+_SHIFT_T = types.FunctionType(SHIFT_SIG)
 
 
 def surface_vector(scenario) -> tuple[int, np.ndarray]:
@@ -143,6 +145,8 @@ class DeckRun:
             walker's fall takes it off the deck; the run goes on).
         params: (N, Q) the walkers' parameter rows at the end (an individual walker's
             departure passes on from a walker who fell before it); None: the rows given.
+        coupling: how an event reached the rest of the crowd (``exact``: every event ended
+            the crowd's step; ``deferred``: :mod:`mjbridge.analytic.deck`).
     """
 
     t: np.ndarray
@@ -167,6 +171,7 @@ class DeckRun:
     positions: np.ndarray | None = None
     fall_times: np.ndarray | None = None
     params: np.ndarray | None = None
+    coupling: str = "exact"
 
 
 @dataclass(frozen=True)
@@ -304,7 +309,7 @@ def assemble(scenario, run: DeckRun, *, engine: str, lateral: np.ndarray,
         bridge_x, bridge_v, modes = run.x.copy(), run.v.copy(), None
     info = {"integration_steps": int(round(run.end_time / scenario.run.timestep)),
             "footsteps": int(steps.shape[0]), "deck_work": run.final_work,
-            "deck_damping_loss": run.final_loss}
+            "deck_damping_loss": run.final_loss, "coupling": run.coupling}
     info.update(stats or {})
     return Result(scenario=scenario, engine=engine, t=t, bridge_x=bridge_x,
                   bridge_v=bridge_v, modes=modes, body=body, foot=fp, next_foot=np.zeros((s, n, 2)),

@@ -243,6 +243,11 @@ def _probe_event(w, p, d, rec):
     return math.inf
 
 
+@numba.njit(deck.SHIFT_SIG, cache=True)
+def _probe_shift(w, p, dx, dv):  # the probes' integrals are absolute
+    pass
+
+
 def test_a_walker_crossing_a_deck_in_free_oscillation_feels_its_path_rates():
     """Force-free probes crossing two sine modes in free decay integrate the deck's rates
     along their paths: w0(t) = X(y(t), t) - X(y(0), 0) and w2(t) = the path's rate minus its
@@ -260,7 +265,8 @@ def test_a_walker_crossing_a_deck_in_free_oscillation_feels_its_path_rates():
     v = np.full(3, units.from_si(1.3, "speed"))
     pos = np.stack([y0, v], axis=1)
     surface = deck.surface_vector(s)
-    run = deck.integrate(deck.Kernels(_probe_force, _probe_rates, _probe_event), surface,
+    probes = deck.Kernels(_probe_force, _probe_rates, _probe_event, _probe_shift)
+    run = deck.integrate(probes, surface,
                          np.zeros((3, 3)), np.zeros((3, 1)), np.full(3, math.inf),
                          s.run.duration, s.run.timestep, 0.1, 1.0, positions=pos,
                          initial=deck.initial_deck(s, surface))

@@ -82,16 +82,19 @@ import numpy as np
 from numba import types
 
 from mjbridge import checkpoint, runcontrol
+from mjbridge.analytic.couplings import COUPLINGS, DEFERRED_FROM
 from mjbridge.errors import ScenarioError
 from mjbridge.lateral import (  # noqa: F401  (the shared vocabulary, re-exported for the engine)
     _EVENT_T,
     _FORCE_T,
     _RATES_T,
+    _SHIFT_T,
     _SURF_CODES,
     DECK_SIZE,
     EVENT_SIG,
     FORCE_SIG,
     RATES_SIG,
+    SHIFT_SIG,
     STATE_SLOTS,
     SURF_BRIDGE,
     SURF_GROUND,
@@ -125,6 +128,7 @@ from mjbridge.surfaces.span import (
     S_LENGTH,
     S_TAIL,
     span_phi,
+    span_slopes,
 )
 
 # status codes of the compiled loop
@@ -247,8 +251,17 @@ def _rk4(force, rates, kind, surf, t, h, xd, w, p, pos, k, kw, xs, ws, deck, fw,
 
     ``k`` (4, 2K + 2) and ``kw`` (4, N, W) are the stage rates, ``xs``/``ws`` stage states.
     """
-    nd = xd.shape[0]
     na = _active(skip, surf, pos, t + 0.5 * h, idx, fallen)
+    _rk4_set(force, rates, kind, surf, t, h, xd, w, p, pos, k, kw, xs, ws, deck, fw, phis, qdd,
+             idx, na)
+
+
+@numba.njit(cache=True)
+def _rk4_set(force, rates, kind, surf, t, h, xd, w, p, pos, k, kw, xs, ws, deck, fw, phis, qdd,
+             idx, na):
+    """:func:`_rk4` of the walkers ``idx[:na]`` (the step's simulated ones, :func:`_active`);
+    ``xs`` holds the last stage's deck state after it, ``phis`` the shapes at t + h."""
+    nd = xd.shape[0]
     _flow(force, rates, kind, surf, t, xd, w, p, pos, k[0], kw[0], deck, fw, phis, qdd, idx,
           na)
     for s in range(1, 4):
@@ -270,13 +283,393 @@ def _rk4(force, rates, kind, surf, t, h, xd, w, p, pos, k, kw, xs, ws, deck, fw,
                                   + kw[3, i, j])
 
 
-@numba.njit((_FORCE_T, _RATES_T, _EVENT_T, types.int64, _vec, _mat, _mat, _mat, _vec, _vec,
-             types.float64, types.float64, types.int64, types.int64, _vec, _mat, _vec,
+@numba.njit(cache=True)
+def _dense_deck(kind, surf, pos, i, s, t0, d, xd0, xd1, kst, deck):
+    """The deck at walker ``i``'s place at time s inside the crowd's RK4 step from t0 to
+    t0 + d (modal states ``xd0``, ``xd1`` at its ends, stage rates ``kst``) into ``deck`` (as
+    :func:`deck_at`): q_k and qdot_k from the cubic Hermite interpolant of the step's ends
+    (error O(d^4) and O(d^3)), qddot_k the quadratic through the stage accelerations at t0,
+    the middle (the mean of stages 2 and 3) and the end. A prescribed deck is its own."""
+    deck[0] = s
+    if not (kind == SURF_BRIDGE or kind == SURF_SPAN):
+        _prescribed(kind, surf, s, deck)
+        return
+    th = (s - t0) / d
+    u = 1.0 - th
+    h00 = (1.0 + 2.0 * th) * u * u
+    h10 = th * u * u
+    h01 = th * th * (3.0 - 2.0 * th)
+    h11 = -th * th * u
+    g00 = -6.0 * th * u  # d/dth of the above
+    g10 = u * (1.0 - 3.0 * th)
+    g01 = 6.0 * th * u
+    g11 = th * (3.0 * th - 2.0)
+    l0 = u * (1.0 - 2.0 * th)
+    lm = 4.0 * th * u
+    l1 = th * (2.0 * th - 1.0)
+    y = pos[i, 0] + pos[i, 1] * s
+    speed = pos[i, 1]
+    moving = kind == SURF_SPAN and speed != 0.0
+    x = 0.0
+    v = 0.0
+    a = 0.0
+    c = 0.0
+    ca = 0.0
+    for k in range(xd0.shape[0] // 2 - 1):
+        q0, v0 = xd0[2 * k], xd0[2 * k + 1]
+        q1, v1 = xd1[2 * k], xd1[2 * k + 1]
+        q = h00 * q0 + h10 * d * v0 + h01 * q1 + h11 * d * v1
+        qd = (g00 * q0 + g01 * q1) / d + g10 * v0 + g11 * v1
+        qa = (l0 * kst[0, 2 * k + 1] + lm * 0.5 * (kst[1, 2 * k + 1] + kst[2, 2 * k + 1])
+              + l1 * kst[3, 2 * k + 1])
+        ph = _phi(kind, surf, k, y)
+        x += ph * q
+        v += ph * qd
+        a += ph * qa
+        if moving:
+            d1, d2 = span_slopes(surf, k, y)
+            c += d1 * q
+            ca += 2.0 * d1 * qd + speed * d2 * q
+    deck[1] = x
+    deck[2] = v
+    deck[3] = a
+    deck[4] = c * speed if moving else 0.0
+    deck[5] = ca * speed if moving else 0.0
+
+
+@numba.njit(cache=True)
+def _walker_rk4(rates, kind, surf, pos, i, s0, s1, t0, d, xd0, xd1, kst, wi, pi, kw1, ws1,
+                dk):
+    """One RK4 step of walker ``i`` alone (state row ``wi``) from s0 to s1 against the deck of
+    the crowd's step (:func:`_dense_deck`); ``kw1`` (4, W), ``ws1`` (W,), ``dk`` scratch."""
+    hh = s1 - s0
+    nw = wi.shape[0]
+    _dense_deck(kind, surf, pos, i, s0, t0, d, xd0, xd1, kst, dk)
+    rates(wi, pi, dk, kw1[0])
+    for st in range(1, 4):
+        c = 0.5 * hh if st < 3 else hh
+        for m in range(nw):
+            ws1[m] = wi[m] + c * kw1[st - 1, m]
+        if st != 2:
+            _dense_deck(kind, surf, pos, i, s0 + c, t0, d, xd0, xd1, kst, dk)
+        rates(ws1, pi, dk, kw1[st])
+    for m in range(nw):
+        wi[m] += hh / 6.0 * (kw1[0, m] + 2.0 * kw1[1, m] + 2.0 * kw1[2, m] + kw1[3, m])
+
+
+@numba.njit(cache=True)
+def _integrate_deferred(force, rates, event, shift, kind, surf, w, p, pos, breaks, t_next, h,
+                        t_end, stride, n_samples, ts, xs_out, fs_out, ws_out, steps, xd_info,
+                        skip, fallen, leave, depart_col, j_first, j_pause):
+    """:func:`_integrate` with the deferred coupling (module docstring): the crowd's RK4 steps
+    end only at the grid, the span's breaks and the events of walkers outside the step's
+    simulated set; an event inside a step is its walker's alone, which is re-integrated from the
+    step's start through its event to the step's end against the step's deck (O(1) per event),
+    and the deck and every walker take the event's force change once, at the step's end."""
+    n, nw = w.shape[0], w.shape[1]
+    nd = xs_out.shape[1]
+    nm = (nd - 2) // 2
+    xd = xd_info[:nd]
+    info = xd_info[nd:]
+    coupled = kind == SURF_BRIDGE or kind == SURF_SPAN
+    k = np.empty((4, nd))
+    kw = np.empty((4, n, nw))
+    xs = np.empty(nd)
+    ws = np.empty((n, nw))
+    deck = np.zeros(DECK_SIZE)
+    dk = np.zeros(DECK_SIZE)
+    dxd = np.empty(nd)
+    dw = np.empty((n, nw))
+    fw = np.empty(n)
+    phis = np.empty((n, nm))
+    qdd = np.empty(nm)
+    idx = np.empty(n, dtype=np.int64)  # the simulated set of the present stretch
+    now = np.empty(n, dtype=np.int64)  # the set at an instant (events at it, samples)
+    inset = np.zeros(n, dtype=np.bool_)
+    w0 = np.empty((n, nw))
+    xd0 = np.empty(nd)
+    due = np.empty(n, dtype=np.int64)  # the step's event walkers, in the order first due
+    slot = np.full(n, -1, dtype=np.int64)
+    tw = np.empty(n)  # the time each of them is integrated to
+    f_old = np.empty(n)  # its force at the step's end as the crowd's step left it
+    jumps = np.empty(n)  # the sum of its force jumps
+    t_first = np.empty(n)  # its first event's time
+    gone = np.zeros(n, dtype=np.bool_)  # it fell in the step (individuals: it left)
+    kw1 = np.empty((4, nw))
+    ws1 = np.empty(nw)
+    dq = np.zeros(nm)
+    dqd = np.zeros(nm)
+    dqf = np.zeros(nm)  # the step's force jumps on each mode
+    rec = np.zeros(2)
+    n_steps = int(round(t_end / h))
+    cap = steps.shape[0]
+    nb = breaks.shape[0]
+    c = 0
+    n_fs = int(info[2])
+    s = int(info[1])
+    status = ST_DONE
+    na = 0
+    set_c = -1  # the break count and fall count the set was built at (-1: to build)
+    set_f = -1
+    n_fall = 0
+    for i in range(n):
+        if not math.isnan(fallen[i]):
+            n_fall += 1
+    t = j_first * h
+    for j in range(j_first, n_steps + 1):
+        if j == j_pause and j < n_steps:
+            break
+        if j % stride == 0 and s < n_samples:
+            ts[s] = t
+            fs_out[s] = _flow(force, rates, kind, surf, t, xd, w, p, pos, dxd, dw, deck, fw,
+                              phis, qdd, now, _active(skip, surf, pos, t, now, fallen))
+            if coupled:
+                for m in range(2 * nm):
+                    xs_out[s, m] = xd[m]
+            else:
+                xs_out[s, 0] = deck[1]
+                xs_out[s, 1] = deck[2]
+            xs_out[s, nd - 2] = xd[nd - 2]
+            xs_out[s, nd - 1] = xd[nd - 1]
+            if s < ws_out.shape[0]:
+                ws_out[s] = w
+            s += 1
+        if j == n_steps:
+            break
+        t_grid = (j + 1) * h
+        while True:
+            # events due now (at the start, a break, a step's end): applied as _integrate does
+            due_now = False
+            for i in range(n):
+                if t_next[i] <= t:
+                    due_now = True
+            if due_now:
+                _flow(force, rates, kind, surf, t, xd, w, p, pos, dxd, dw, deck, fw, phis, qdd,
+                      now, _active(skip, surf, pos, t, now, fallen))
+                for i in range(n):
+                    if t_next[i] <= t:
+                        if coupled:
+                            for m in range(nm):
+                                phis[i, m] = _phi(kind, surf, m, pos[i, 0] + pos[i, 1] * t)
+                            deck_at(kind, surf, pos, phis, i, xd, qdd, nm, deck)
+                        rec[0] = 0.0
+                        rec[1] = 0.0
+                        t_next[i] = event(w[i], p[i], deck, rec)
+                        if math.isnan(t_next[i]):
+                            fallen[i] = t
+                            n_fall += 1
+                            if leave:
+                                t_next[i] = math.inf
+                                if depart_col >= 0:
+                                    pass_departure(p, t_next, fallen, depart_col, i, t)
+                            else:
+                                status = ST_FELL
+                                info[8] = i
+                        elif not t_next[i] > t:
+                            status = ST_BAD_EVENT
+                        if rec[1] != 0.0:
+                            if n_fs >= cap:
+                                status = ST_EVENTS_FULL
+                            else:
+                                steps[n_fs, 0] = t
+                                steps[n_fs, 1] = i
+                                steps[n_fs, 2] = rec[0]
+                                n_fs += 1
+            if status != ST_DONE or t >= t_grid:
+                break
+            # the stretch: to the grid or the next break; its simulated set
+            while c < nb and breaks[c] <= t:
+                c += 1
+            te = t_grid
+            if c < nb and breaks[c] < te:
+                te = breaks[c]
+            if set_c != c or set_f != n_fall:
+                for a in range(na):
+                    inset[idx[a]] = False
+                na = _active(skip, surf, pos, t + 0.5 * (te - t), idx, fallen)
+                for a in range(na):
+                    inset[idx[a]] = True
+                set_c = c
+                set_f = n_fall
+            for i in range(n):  # a walker outside the set ends the step at its event
+                if not inset[i] and t_next[i] < te:
+                    te = t_next[i]
+            nd_ = 0
+            for a in range(na):
+                i = idx[a]
+                if t_next[i] < te:
+                    due[nd_] = i
+                    slot[i] = nd_
+                    nd_ += 1
+            if nd_ > 0:
+                for m in range(nd):
+                    xd0[m] = xd[m]
+                for a in range(na):
+                    i = idx[a]
+                    for m in range(nw):
+                        w0[i, m] = w[i, m]
+            d = te - t
+            _rk4_set(force, rates, kind, surf, t, d, xd, w, p, pos, k, kw, xs, ws, deck, fw,
+                     phis, qdd, idx, na)
+            if nd_ > 0:
+                for b in range(nd_):
+                    i = due[b]
+                    f_old[b] = force(w[i], p[i])
+                    for m in range(nw):
+                        w[i, m] = w0[i, m]
+                    tw[b] = t
+                    jumps[b] = 0.0
+                    t_first[b] = t_next[i]
+                    gone[b] = False
+                for m in range(nm):
+                    dq[m] = 0.0
+                    dqd[m] = 0.0
+                    dqf[m] = 0.0
+                dwork = 0.0
+                while status == ST_DONE:  # the step's events in time order
+                    b = -1
+                    tev = te
+                    for bb in range(nd_):
+                        if not gone[bb] and t_next[due[bb]] < tev:
+                            tev = t_next[due[bb]]
+                            b = bb
+                    if b < 0:
+                        break
+                    i = due[b]
+                    if tev > tw[b]:
+                        _walker_rk4(rates, kind, surf, pos, i, tw[b], tev, t, d, xd0, xd, k,
+                                    w[i], p[i], kw1, ws1, dk)
+                    tw[b] = tev
+                    _dense_deck(kind, surf, pos, i, tev, t, d, xd0, xd, k, dk)
+                    fa = force(w[i], p[i])
+                    rec[0] = 0.0
+                    rec[1] = 0.0
+                    t_next[i] = event(w[i], p[i], dk, rec)
+                    fb = force(w[i], p[i])
+                    if math.isnan(t_next[i]):
+                        fallen[i] = tev
+                        n_fall += 1
+                        fb = 0.0
+                        gone[b] = True
+                        if leave:
+                            t_next[i] = math.inf
+                            if depart_col >= 0:
+                                pass_departure(p, t_next, fallen, depart_col, i, tev)
+                                for a in range(na):  # departures brought into this step
+                                    m2 = idx[a]
+                                    if (slot[m2] < 0 and math.isnan(fallen[m2])
+                                            and t_next[m2] < te):
+                                        due[nd_] = m2
+                                        slot[m2] = nd_
+                                        f_old[nd_] = force(w[m2], p[m2])
+                                        for m in range(nw):
+                                            w[m2, m] = w0[m2, m]
+                                        tw[nd_] = t
+                                        jumps[nd_] = 0.0
+                                        t_first[nd_] = t_next[m2]
+                                        gone[nd_] = False
+                                        nd_ += 1
+                        else:
+                            status = ST_FELL
+                            info[8] = i
+                    elif not t_next[i] > tev:
+                        status = ST_BAD_EVENT
+                    if rec[1] != 0.0:
+                        if n_fs >= cap:
+                            status = ST_EVENTS_FULL
+                        else:
+                            steps[n_fs, 0] = tev
+                            steps[n_fs, 1] = i
+                            steps[n_fs, 2] = rec[0]
+                            n_fs += 1
+                    # the jump held from tev to te: the deck's impulse and its moment
+                    jump = fb - fa
+                    jumps[b] += jump
+                    de = te - tev
+                    vi = dk[2]  # the deck's sway rate under it at tev and (below) at te
+                    if coupled:
+                        y = pos[i, 0] + pos[i, 1] * tev
+                        for m in range(nm):
+                            mm, _, _ = _modal(kind, surf, m)
+                            ph = _phi(kind, surf, m, y)
+                            dqd[m] += ph * jump * de / mm
+                            dq[m] += ph * jump * 0.5 * de * de / mm
+                            dqf[m] += ph * jump
+                            vi += phis[i, m] * xd[2 * m + 1]
+                    else:
+                        _prescribed(kind, surf, te, dk)
+                        vi += dk[2]
+                    dwork += jump * de * 0.5 * vi  # the trapezoid of int jump Xdot
+                for b in range(nd_):  # the rest of each one's step, and its force's drift
+                    i = due[b]
+                    if gone[b]:  # it stays as it fell
+                        f_new = 0.0
+                    else:
+                        if te > tw[b]:
+                            _walker_rk4(rates, kind, surf, pos, i, tw[b], te, t, d, xd0, xd, k,
+                                        w[i], p[i], kw1, ws1, dk)
+                        f_new = force(w[i], p[i])
+                    slot[i] = -1
+                    drift = f_new - f_old[b] - jumps[b]
+                    df = te - t_first[b]
+                    if not df > 0.0:
+                        continue
+                    vi = 0.0
+                    if coupled:
+                        for m in range(nm):
+                            mm, _, _ = _modal(kind, surf, m)
+                            dqd[m] += phis[i, m] * drift * 0.5 * df / mm
+                            dq[m] += phis[i, m] * drift * df * df / (6.0 * mm)
+                            vi += phis[i, m] * xd[2 * m + 1]
+                    else:
+                        _prescribed(kind, surf, te, dk)
+                        vi = dk[2]
+                    dwork += drift * 0.5 * df * vi
+                if coupled:  # the correction; the forces' work on it and its damping loss
+                    for m in range(nm):
+                        mm, bb_, kk = _modal(kind, surf, m)
+                        qf = (mm * k[3, 2 * m + 1] + bb_ * xd[2 * m + 1] + kk * xd[2 * m]
+                              + dqf[m])
+                        dwork += qf * dq[m]
+                        xd[nd - 1] += 2.0 * bb_ * xd[2 * m + 1] * dq[m]
+                        xd[2 * m] += dq[m]
+                        xd[2 * m + 1] += dqd[m]
+                    for a in range(na):
+                        i = idx[a]
+                        if not math.isnan(fallen[i]):
+                            continue
+                        dx = 0.0
+                        dv = 0.0
+                        for m in range(nm):
+                            dx += phis[i, m] * dq[m]
+                            dv += phis[i, m] * dqd[m]
+                        shift(w[i], p[i], dx, dv)
+                xd[nd - 2] += dwork
+            t = te
+            if status != ST_DONE:
+                break
+        if status != ST_DONE:
+            break
+        t = t_grid
+    info[0] = status
+    info[1] = s
+    info[2] = n_fs
+    info[3] = t
+    if coupled:
+        info[4], info[5] = xd[0], xd[1]
+    else:
+        _prescribed(kind, surf, t, deck)
+        info[4], info[5] = deck[1], deck[2]
+    info[6], info[7] = xd[nd - 2], xd[nd - 1]
+
+
+@numba.njit((_FORCE_T, _RATES_T, _EVENT_T, _SHIFT_T, types.int64, _vec, _mat, _mat, _mat, _vec,
+             _vec, types.float64, types.float64, types.int64, types.int64, _vec, _mat, _vec,
              types.float64[:, :, ::1], _mat, _vec, types.boolean, _vec, types.boolean,
-             types.int64, types.int64, types.int64), cache=True)
-def _integrate(force, rates, event, kind, surf, w, p, pos, breaks, t_next, h, t_end, stride,
-               n_samples, ts, xs_out, fs_out, ws_out, steps, xd_info, skip, fallen, leave,
-               depart_col, j_first, j_pause):
+             types.int64, types.int64, types.int64, types.boolean), cache=True)
+def _integrate(force, rates, event, shift, kind, surf, w, p, pos, breaks, t_next, h, t_end,
+               stride, n_samples, ts, xs_out, fs_out, ws_out, steps, xd_info, skip, fallen,
+               leave, depart_col, j_first, j_pause, deferred):
     """Fixed-step RK4 of deck and walkers from grid step ``j_first`` to ``t_end``, events at
     their times, pausing before grid step ``j_pause`` (so that Python sees signals; the next
     call, from ``j_first = j_pause``, goes on bit for bit: every local is rebuilt from the
@@ -294,8 +687,15 @@ def _integrate(force, rates, event, kind, surf, w, p, pos, breaks, t_next, h, t_
     ``leave`` a walker who falls leaves the deck there (its force and rates no longer
     evaluated, no further events) and the run goes on, its departure passing on
     (:func:`pass_departure`, where ``depart_col`` >= 0 names the parameter row's departure
-    column); without, the first fall ends the run (``ST_FELL``).
+    column); without, the first fall ends the run (``ST_FELL``). ``deferred``: the deferred
+    coupling (:func:`_integrate_deferred`, ``shift`` its kernel), else every event ends the
+    crowd's step.
     """
+    if deferred:
+        _integrate_deferred(force, rates, event, shift, kind, surf, w, p, pos, breaks, t_next,
+                            h, t_end, stride, n_samples, ts, xs_out, fs_out, ws_out, steps,
+                            xd_info, skip, fallen, leave, depart_col, j_first, j_pause)
+        return
     n, nw = w.shape[0], w.shape[1]
     nd = xs_out.shape[1]
     nm = (nd - 2) // 2
@@ -414,7 +814,7 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
               store_states: bool = True, positions: np.ndarray | None = None,
               initial: np.ndarray | None = None, frozen_off_span: bool = False,
               leave_on_fall: bool = False, depart_column: int = -1,
-              session: checkpoint.Session | None = None) -> DeckRun:
+              session: checkpoint.Session | None = None, coupling: str = "auto") -> DeckRun:
     """Integrate the deck and the walkers from t = 0 to ``duration``.
 
     Args:
@@ -442,10 +842,18 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
         session: the scenario's checkpoints (:mod:`mjbridge.checkpoint`; kind
             :data:`CHECKPOINT_KIND`): the run resumes from one and saves them at its pause
             points, where it also stops on SIGINT or SIGTERM.
+        coupling: ``exact`` (every event ends the crowd's step), ``deferred`` (module
+            docstring) or ``auto``: deferred from :data:`DEFERRED_FROM` walkers on.
     """
+    if coupling not in COUPLINGS:
+        raise ScenarioError(f"unknown coupling {coupling!r}; choose from "
+                            f"{', '.join(COUPLINGS)}")
     kind, values = surface
     values = np.ascontiguousarray(values, dtype=np.float64)
     nm = n_modes((kind, values))
+    if coupling == "auto":
+        coupling = "deferred" if states.shape[0] >= DEFERRED_FROM else "exact"
+    deferred = coupling == "deferred"
     states = np.ascontiguousarray(states, dtype=np.float64).copy()
     params = np.array(params, dtype=np.float64, order="C")  # a copy: departures may pass on
     t_next = np.ascontiguousarray(next_events, dtype=np.float64).copy()
@@ -470,8 +878,8 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
     n_samples = n_steps // stride + 1
     cap = int(math.ceil(max_events_per_walker)) * n + 1
     kept = n_samples if store_states else 1
-    need = 8.0 * ((4 + 2 * nm) * n_samples + kept * n * nw + 3 * cap + 12 * n * nw
-                  + n * (nm + 2))
+    need = 8.0 * ((4 + 2 * nm) * n_samples + kept * n * nw + 3 * cap + 13 * n * nw
+                  + n * (nm + 10))
     check_memory(need, "the run", f"{n} walkers, run.duration = {duration:g}, "
                  f"run.sample_interval = {sample_interval:g}: {n_samples} samples")
     ts = np.zeros(n_samples)
@@ -494,11 +902,12 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
     saving = session is not None and session.path is not None
     with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
         while True:
-            _integrate(kernels.force, kernels.rates, kernels.event, int(kind), values, states,
-                       params, pos, breaks, t_next, float(timestep), float(n_steps * timestep),
-                       stride, n_samples, ts, xs, fs, ws, steps, xd_info,
-                       bool(frozen_off_span and kind == SURF_SPAN), fallen,
-                       bool(leave_on_fall), int(depart_column), j, min(j + per_call, n_steps))
+            _integrate(kernels.force, kernels.rates, kernels.event, kernels.shift, int(kind),
+                       values, states, params, pos, breaks, t_next, float(timestep),
+                       float(n_steps * timestep), stride, n_samples, ts, xs, fs, ws, steps,
+                       xd_info, bool(frozen_off_span and kind == SURF_SPAN), fallen,
+                       bool(leave_on_fall), int(depart_column), j,
+                       min(j + per_call, n_steps), deferred)
             j = int(round(info[3] / timestep))
             if int(info[0]) != ST_DONE or j >= n_steps:
                 break
@@ -524,7 +933,8 @@ def integrate(kernels: Kernels, surface: tuple[int, np.ndarray], states: np.ndar
                    final_loss=float(info[7]), final_modes=xd_info[:2 * nm].reshape(nm, 2).copy(),
                    final_states=states, next_events=t_next, positions=pos,
                    wall_seconds=wall, fell=int(info[8]) if int(info[0]) == ST_FELL else None,
-                   fall_times=fallen if leave_on_fall else None, params=params)
+                   fall_times=fallen if leave_on_fall else None, params=params,
+                   coupling=coupling)
 
 
 CHECKPOINT_KIND = "analytic-deck"

@@ -10,8 +10,9 @@ and the analyses drive the engines (damping and Floquet multipliers by simulatio
 ``damping``, ``critical``, ``reproduce models``) goes through this interface and those two.
 
 The lateral (1-D) models' kernels have the signatures below (:data:`FORCE_SIG`,
-:data:`RATES_SIG`, :data:`EVENT_SIG`; documented in :mod:`mjbridge.analytic.deck`, whose
-integrator runs them), and individual walkers walk on and off by :func:`schedule`.
+:data:`RATES_SIG`, :data:`EVENT_SIG`, :data:`SHIFT_SIG`; documented in
+:mod:`mjbridge.analytic.deck`, whose integrator runs them), and individual walkers walk on
+and off by :func:`schedule`.
 
 Units are mjbridge's non-dimensional ones (:mod:`mjbridge.units`: m_h = 70 kg, l0 = 1 m, g);
 the sources' SI values are converted where the parameters are defined and shown in SI by
@@ -38,23 +39,25 @@ PHASES = ("splay", "in-step")  # Floquet arrangements of identical walkers' foot
 METHODS_DAMPING = ("simulation", "closed-form")
 
 # The lateral models' compiled kernels: force(w, p) -> F, rates(w, p, deck, dw),
-# event(w, p, deck, rec) -> t_next (mjbridge.analytic.deck documents them)
+# event(w, p, deck, rec) -> t_next, shift(w, p, dx, dv) (mjbridge.analytic.deck documents them)
 _vec = types.float64[::1]
 _mat = types.float64[:, ::1]
 FORCE_SIG = types.float64(_vec, _vec)
 RATES_SIG = types.void(_vec, _vec, _vec, _vec)
 EVENT_SIG = types.float64(_vec, _vec, _vec, _vec)
+SHIFT_SIG = types.void(_vec, _vec, types.float64, types.float64)
 DECK_SIZE = 6  # entries of the deck vector the kernels read (t, X, Xdot, Xddot, C, Cacc)
 
 
 @dataclass(frozen=True)
 class Kernels:
     """A lateral model's compiled kernels (signatures :data:`FORCE_SIG`, :data:`RATES_SIG`,
-    :data:`EVENT_SIG`)."""
+    :data:`EVENT_SIG`, :data:`SHIFT_SIG`)."""
 
     force: object
     rates: object
     event: object
+    shift: object
 
 
 def schedule(scenario) -> tuple[np.ndarray, np.ndarray]:

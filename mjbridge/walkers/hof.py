@@ -76,6 +76,7 @@ from mjbridge.walkers.base import (
     FORCE_SIG,
     PHASES,
     RATES_SIG,
+    SHIFT_SIG,
     Damping,
     Kernels,
     Parameter,
@@ -241,7 +242,17 @@ def _event(w, p, d, rec):
     return w[W_NEXT] if not w[W_NEXT] > toggle else toggle  # NaN (a fall) passes
 
 
-KERNELS = Kernels(_force, _rates, _event)
+@numba.njit(SHIFT_SIG, cache=True)
+def _shift(w, p, dx, dv):
+    """The deck under the walker moved by ``dx`` (sway rate ``dv``) more than its integration
+    saw: y and ydot count from the deck, so they move by ``-dx``, ``-dv`` (the body's absolute
+    motion, driven by ``omega^2 (y - u)``, does not change at once); the planted foot u rides
+    with the deck. A walker on still ground (``W_ON`` = 0) does not feel the deck."""
+    w[W_Y] -= w[W_ON] * dx
+    w[W_YDOT] -= w[W_ON] * dv
+
+
+KERNELS = Kernels(_force, _rates, _event, _shift)
 
 
 # --------------------------------------------------------------------------- closed forms

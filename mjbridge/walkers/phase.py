@@ -131,6 +131,7 @@ from mjbridge.walkers.base import (
     EVENT_SIG,
     FORCE_SIG,
     RATES_SIG,
+    SHIFT_SIG,
     Damping,
     Kernels,
     Parameter,
@@ -430,7 +431,13 @@ def _event(w, p, d, rec):
     return math.inf
 
 
-KERNELS = Kernels(force=_force, rates=_rates, event=_event)
+@numba.njit(SHIFT_SIG, cache=True)
+def _shift(w, p, dx, dv):
+    """The deck moved more than the integration saw: the phase is absolute (the deck enters
+    only its rate), so nothing changes."""
+
+
+KERNELS = Kernels(force=_force, rates=_rates, event=_event, shift=_shift)
 
 
 def deck_frequency(scenario) -> float:
