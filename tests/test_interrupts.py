@@ -245,16 +245,23 @@ def test_stopped_individual_run_resumes_bit_for_bit(tmp_path):
     stop_and_resume(tmp_path, args, signal.SIGTERM, heavy_scenario(args))
 
 
-@pytest.mark.parametrize("sig,args", [
-    (signal.SIGINT, ["--walker", "hof", "--ramp", "20,1,100", "--duration", "1000"]),
+@pytest.mark.parametrize("sig,args,coupling", [
+    (signal.SIGINT, ["--walker", "hof", "--ramp", "30,1,100", "--duration", "1000"],
+     "deferred"),
     (signal.SIGTERM, ["--walker", "phase", "--pedestrians", "400", "--groups", "8",
-                      "--duration", "3000"]),
-], ids=["hof ramp", "phase groups"])
-def test_stopped_lateral_run_resumes_bit_for_bit(tmp_path, sig, args):
+                      "--duration", "3000"], "exact"),
+    (signal.SIGTERM, ["--walker", "hof-timing", "--pedestrians", "400", "--groups", "40",
+                      "--duration", "1500"], "deferred"),
+], ids=["hof ramp", "phase groups", "hof-timing groups"])
+def test_stopped_lateral_run_resumes_bit_for_bit(tmp_path, sig, args, coupling):
     """The lateral models' deck integrator (mjbridge.analytic.deck): hof's individual walkers
-    arriving, and phase oscillators, on a heavy deck: stopped, then resumed."""
+    arriving (30, one more every 100 time units: 39 walkers, the deferred coupling), phase
+    oscillators (8 groups: the exact handling) and hof-timing's 40 groups (deferred), on a
+    heavy deck: stopped, then resumed."""
     args = [*HEAVY, *args]
-    stop_and_resume(tmp_path, args, sig, heavy_scenario(args))
+    sc = heavy_scenario(args)
+    stop_and_resume(tmp_path, args, sig, sc)
+    assert simulate(sc).stats["coupling"] == coupling
 
 
 def test_stopped_accurate_run_resumes_bit_for_bit(tmp_path):

@@ -15,7 +15,8 @@ from mjbridge.limits import check_run
 
 
 def deck_run(model, scenario, surface=None, *, store_states: bool = True,
-             sample_interval: float | None = None, session: checkpoint.Session | None = None):
+             sample_interval: float | None = None, session: checkpoint.Session | None = None,
+             coupling: str = "auto"):
     """Integrate ``scenario``'s walkers of ``model`` (a :class:`~mjbridge.walkers.hof.Hof`) with
     the deck ``surface`` (default: the scenario's, :func:`mjbridge.lateral.surface_vector`).
 
@@ -24,6 +25,8 @@ def deck_run(model, scenario, surface=None, *, store_states: bool = True,
             only, e.g. a long damping run).
         sample_interval: the samples' interval (default ``run.sample_interval``).
         session: the run's checkpoints (:func:`mjbridge.analytic.deck.integrate`).
+        coupling: how an event reaches the rest of the crowd (``auto``, ``exact``,
+            ``deferred``: :func:`mjbridge.analytic.deck.integrate`).
 
     Returns:
         ``(run, crowd, rows)``: the :class:`~mjbridge.lateral.DeckRun`, the drawn walkers
@@ -53,7 +56,8 @@ def deck_run(model, scenario, surface=None, *, store_states: bool = True,
                          sample_interval or scenario.run.sample_interval,
                          model._max_steps(scenario.walker.params, scenario.run.duration),
                          store_states=store_states,
-                         leave_on_fall=scenario.walkers.enabled, session=session, **extra)
+                         leave_on_fall=scenario.walkers.enabled, session=session,
+                         coupling=coupling, **extra)
     return run, crowd, run.params
 
 
