@@ -4,6 +4,7 @@ benchmarks/README.md.
     python benchmarks/bench_crowd.py            # the tables and the 2000-walker target runs
     python benchmarks/bench_crowd.py --quick    # shorter runs
     python benchmarks/bench_crowd.py --only span    # the span's table and target only
+    python benchmarks/bench_crowd.py --only lateral # the lateral walker models' table
 
 1. Cost per walker per time unit against P, all walkers on the deck from t = 0: the individual
    engine (:func:`mjbridge.analytic.individual.simulate_individual`, O(1) work per heel strike)
@@ -21,6 +22,13 @@ benchmarks/README.md.
    crossing time / N, each replaced as it leaves), as ``simulate`` runs them (the deferred
    coupling from ``engine.DEFERRED_FROM`` on), beside the exact event handling of the same
    groups; and the target run of N = P = 2000 groups over 1500 time units.
+
+4. ``lateral``: the lateral walker models (``hof``, ``hof-timing``, ``phase``; the analytic
+   engine's deck integrator, :mod:`mjbridge.analytic.deck`) as N = P groups on the bridge's
+   deck of :func:`crowd`, as ``simulate`` runs them (the deferred coupling from
+   ``DEFERRED_FROM`` walkers on: O(1) per footfall), beside the exact handling (every footfall
+   ends the whole crowd's RK4 step) of the same walkers, and ``hof`` walkers crossing the north
+   span of :func:`north` as :func:`crossers` has them.
 
 Wall times are ``time.perf_counter`` and CPU times ``time.process_time`` of one run after a
 warm-up (numba compiled). The machine may be shared: CPU times and the ratios within one table
@@ -242,12 +250,77 @@ def target_span(n: int, duration: float, sample_interval: float) -> None:
           f"| {float(np.sqrt(np.mean(q ** 2))):.4g} |")
 
 
+LATERAL = ("hof", "hof-timing", "phase")
+
+
+def lateral(sc: Scenario, model: str, coupling: str):
+    """``(result, wall seconds, cpu seconds)`` of a lateral model's run with ``coupling``."""
+    from mjbridge.analytic import deck
+
+    orig = deck.integrate
+
+    def chosen(*args, **kw):
+        kw["coupling"] = coupling
+        return orig(*args, **kw)
+
+    deck.integrate = chosen
+    try:
+        return timed(simulate, sc.with_updates({"walker.model": model}))
+    finally:
+        deck.integrate = orig
+
+
+def table_lateral(ns, duration, exact_duration, exact_max_n) -> None:
+    print(f"\n### Cost per walker per time unit: lateral walker models, N = P groups on the "
+          f"bridge (deck scaled with N), h = 0.01\n\nas `simulate` runs them over {duration:g} "
+          f"time units; exact handling over {exact_duration:g}; hof crossing the north span "
+          f"(modal mass scaled with N, about N on it) over {duration:g}, per walker-time on "
+          f"the span\n")
+    head = "| N |"
+    rule = "|---:|"
+    for m in LATERAL:
+        head += (f" {m}: coupling | {m}: cpu µs / walker / time unit | {m}: footsteps "
+                 f"| {m}: exact, cpu µs / walker / time unit |")
+        rule += "---|---:|---:|---:|"
+    head += " hof crossing: coupling | hof crossing: cpu µs / walker / time unit |"
+    rule += "---|---:|"
+    print(head)
+    print(rule)
+    for m in LATERAL:  # compile
+        for c in ("exact", "deferred"):
+            lateral(groups(40, 2.0), m, c)
+    lateral(crossers(40, 20.0), "hof", "auto")
+    costs = {m: [] for m in (*LATERAL, "crossing")}
+    for n in ns:
+        line = f"| {n} |"
+        for m in LATERAL:
+            run, _, cpu = lateral(groups(n, duration), m, "auto")
+            us = cpu / n / duration * 1e6
+            costs[m].append(us)
+            ex = "—"
+            if n <= exact_max_n:
+                _, _, ecpu = lateral(groups(n, exact_duration), m, "exact")
+                ex = f"{ecpu / n / exact_duration * 1e6:.2f}"
+            line += (f" {run.stats['coupling']} | {us:.2f} | {run.stats['footsteps']} "
+                     f"| {ex} |")
+        crun, _, ccpu = lateral(crossers(n, duration), "hof", "auto")
+        on = np.isfinite(crun.body[:, :, 0])  # a crosser is NaN off the span
+        walker_time = float(on.sum()) * duration / max(crun.t.size - 1, 1)
+        c_us = ccpu / walker_time * 1e6
+        costs["crossing"].append(c_us)
+        line += f" {crun.stats['coupling']} | {c_us:.2f} |"
+        print(line, flush=True)
+    print("\nmax / min cost per walker per time unit: " + ", ".join(
+        f"{m} {max(v) / min(v):.2f}" for m, v in costs.items()))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter runs")
     ap.add_argument("--only", default="bridge,span",
                     help="comma-separated: bridge (individual walkers and groups on the "
-                         "bridge), span (crowds on the north span)")
+                         "bridge), span (crowds on the north span), lateral (the lateral "
+                         "walker models)")
     args = ap.parse_args()
     only = set(args.only.split(","))
     if "bridge" in only:
@@ -264,6 +337,11 @@ def main() -> None:
         else:
             table_span([40, 100, 200, 400, 1000, 2000], 300.0, 25.0, 400)
             target_span(2000, 1500.0, 1.0)
+    if "lateral" in only:
+        if args.quick:
+            table_lateral([40, 400, 2000], 10.0, 2.0, 2000)
+        else:
+            table_lateral([40, 100, 200, 400, 1000, 2000], 100.0, 10.0, 2000)
 
 
 if __name__ == "__main__":

@@ -40,11 +40,36 @@ so this integrator is compiled once, cached, and shared by every model):
   time (``inf``: none; NaN: the walker fell). A fall of a walker of a P-group crowd ends the run
   there, as the biped's groups' falls do; an individual walker who falls (``leave_on_fall``)
   leaves the deck at its fall and the run goes on without it (as the biped's individual
-  walkers: :mod:`mjbridge.analytic.individual`).
+  walkers: :mod:`mjbridge.analytic.individual`);
+- ``shift(w, p, dx, dv)``: the walker's state after the deck under it moved by ``dx`` and its
+  sway rate by ``dv`` more than its integration saw (the deferred coupling's correction, below):
+  a state relative to the deck moves by ``-dx``, ``-dv``, an absolute one not at all.
 A walker's state and parameters may have any width (the same for all walkers of one run).
-Events are scheduled, not searched for: the integrator ends its step exactly at the earliest
-one, applies every event due then, and goes on; on a span its steps also end where a walker
-steps on or off it (phi_k(y_i(t)) has a kink there).
+Events are scheduled, not searched for. Two couplings of an event to the rest of the crowd
+(``integrate(coupling=...)``; ``auto``: ``deferred`` from
+:data:`~mjbridge.analytic.couplings.DEFERRED_FROM` walkers on, as the biped's crowds):
+
+- ``exact``: the integrator ends the whole crowd's RK4 step exactly at the earliest event,
+  applies every event due then, and goes on: O(N) work per event, so a crowd of N walkers costs
+  O(N^2) per time unit once its footfalls come more often than the grid steps;
+- ``deferred``: the crowd's steps end only on the time grid (and at a span's breaks, below, and
+  the events of walkers not simulated in the step); a walker whose event falls inside a step is
+  re-integrated alone from the step's start through its event to the step's end against the
+  step's deck (:func:`_dense_deck`: the cubic Hermite interpolant of the modes, their
+  accelerations from the RK4 stages), O(1) per event. Its force jump dF (and the drift of its
+  force change to the step's end, linear) reaches the deck at the step's end, as the impulse and
+  moment it would have given it since the event: ``dqdot_k += phi_k dF d / M_k``, ``dq_k +=
+  phi_k dF d^2 / (2 M_k)`` (d: from the event to the step's end; damping and stiffness over d
+  left out, relative O(omega_k d)); every walker then takes the deck's correction under it
+  (``shift``) once per step, and W and D their share of it (the trapezoid of dF Xdot, and the
+  forces' work and the damping on the correction). The error against ``exact``: each event's
+  deck velocity change wrong for less than a step, ``|dq_k| <= h^2 sum_e |dF_e| |phi_k| / M_k``
+  (``tests/test_lateral_deferred.py`` measures it, well within, shrinking with h; the footfall
+  sequences are the same). A walker of a P-group crowd who falls ends the run at the end of
+  the step it fell in.
+
+On a span the crowd's steps also end where a walker steps on or off it (phi_k(y_i(t)) has a
+kink there).
 
 Energy: the integrator also integrates ``W = int sum_i F_i Xdot(y_i) dt`` (the walkers' work on
 the deck; = int sum_k Q_k qdot_k dt) and ``D = int sum_k B_k qdot_k^2 dt`` (the deck's damping
