@@ -270,12 +270,13 @@ def lateral(sc: Scenario, model: str, coupling: str):
         deck.integrate = orig
 
 
-def table_lateral(ns, duration, exact_duration, exact_max_n) -> None:
+def table_lateral(ns, duration, exact_duration, exact_max_n, crossing_duration,
+                  crossing_max_n) -> None:
     print(f"\n### Cost per walker per time unit: lateral walker models, N = P groups on the "
           f"bridge (deck scaled with N), h = 0.01\n\nas `simulate` runs them over {duration:g} "
           f"time units; exact handling over {exact_duration:g}; hof crossing the north span "
-          f"(modal mass scaled with N, about N on it) over {duration:g}, per walker-time on "
-          f"the span\n")
+          f"(modal mass scaled with N, about N on it after one crossing) over "
+          f"{crossing_duration:g}, per walker-time on the span\n")
     head = "| N |"
     rule = "|---:|"
     for m in LATERAL:
@@ -303,12 +304,15 @@ def table_lateral(ns, duration, exact_duration, exact_max_n) -> None:
                 ex = f"{ecpu / n / exact_duration * 1e6:.2f}"
             line += (f" {run.stats['coupling']} | {us:.2f} | {run.stats['footsteps']} "
                      f"| {ex} |")
-        crun, _, ccpu = lateral(crossers(n, duration), "hof", "auto")
-        on = np.isfinite(crun.body[:, :, 0])  # a crosser is NaN off the span
-        walker_time = float(on.sum()) * duration / max(crun.t.size - 1, 1)
-        c_us = ccpu / walker_time * 1e6
-        costs["crossing"].append(c_us)
-        line += f" {crun.stats['coupling']} | {c_us:.2f} |"
+        if n <= crossing_max_n:
+            crun, _, ccpu = lateral(crossers(n, crossing_duration), "hof", "auto")
+            on = np.isfinite(crun.body[:, :, 0])  # a crosser is NaN off the span
+            walker_time = float(on.sum()) * crossing_duration / max(crun.t.size - 1, 1)
+            c_us = ccpu / walker_time * 1e6
+            costs["crossing"].append(c_us)
+            line += f" {crun.stats['coupling']} | {c_us:.2f} |"
+        else:
+            line += " — | — |"
         print(line, flush=True)
     print("\nmax / min cost per walker per time unit: " + ", ".join(
         f"{m} {max(v) / min(v):.2f}" for m, v in costs.items()))
@@ -339,9 +343,9 @@ def main() -> None:
             target_span(2000, 1500.0, 1.0)
     if "lateral" in only:
         if args.quick:
-            table_lateral([40, 400, 2000], 10.0, 2.0, 2000)
+            table_lateral([40, 400, 2000], 10.0, 2.0, 2000, 100.0, 400)
         else:
-            table_lateral([40, 100, 200, 400, 1000, 2000], 100.0, 10.0, 2000)
+            table_lateral([40, 100, 200, 400, 1000, 2000], 50.0, 5.0, 2000, 400.0, 1000)
 
 
 if __name__ == "__main__":
