@@ -1,6 +1,8 @@
 """Which coupling of a heel strike to the rest of the crowd a run takes on the analytic engine
 (:mod:`mjbridge.analytic.engine`): one rule for P-group crowds on the bridge or a span and for
-individual walkers crossing a span."""
+individual walkers crossing a span. The lateral models' deck integrator
+(:mod:`mjbridge.analytic.deck`) takes its footfalls' deferred coupling from the same
+:data:`DEFERRED_FROM` walkers on."""
 
 from __future__ import annotations
 
