@@ -776,10 +776,13 @@ def engines(ctx: Context) -> dict:
                                        for k, name in enumerate(cases)}}
 
 
-def bodies(ctx: Context) -> dict:
+def bodies(ctx: Context, models: tuple[str, ...] | None = None) -> dict:
     """Body models of the MuJoCo engine against the point-mass biped: nominal gait, rigid-ground
-    multipliers, bridge onset and steady RMS against N (P = 4, paper gains), and the comparison
-    table on the Millennium deck (:func:`body_table`).
+    multipliers, bridge onset and steady RMS against N (P = 4, each body's gains), and the
+    comparison table on the Millennium deck (:func:`body_table`).
+
+    ``models``: those bodies alone, without the walker model's row (``scripts/body_rows.py``
+    puts them into a saved table); default every registered body and ``BODY_TABLE_WALKER``.
 
     MuJoCo runs cost ~50x the analytic engine's, so the bridge runs are shorter than fig2b's
     (600 time units quick, 800 full) at N = 100 and 400 only (the table's steady RMS is read at
@@ -792,7 +795,10 @@ def bodies(ctx: Context) -> dict:
     from mjbridge.mujoco import bodies as body_models  # on use: the MuJoCo engine
     from mjbridge.mujoco.shooting import body_gait
 
-    models = tuple(b for b in body_models.names() if "/" not in b)
+    rows_of = (*models,) if models is not None else None
+    models = tuple(b for b in body_models.names() if "/" not in b) if models is None else models
+    for b in models:
+        body_models.get(b)  # an unknown name fails before anything runs
     duration = 600.0 if ctx.quick else 800.0
     ns = [100, 400]
     base = _base(ctx, **{"run.engine": "mujoco"})
@@ -840,7 +846,7 @@ def bodies(ctx: Context) -> dict:
                 if k not in ("rms", "regime", "fallen", "order_parameter", "frequency",
                              "end_time")}
             for b, t in table.items()}
-    comparison = body_table(ctx, (*models, BODY_TABLE_WALKER), sweep=(ns, table))
+    comparison = body_table(ctx, rows_of or (*models, BODY_TABLE_WALKER), sweep=(ns, table))
     return {"headline": head, "N": ns, "models": table, "gaits": gaits, "duration": duration,
             "groups": 4, "comparison": comparison}
 
