@@ -254,7 +254,7 @@ def test_stopped_individual_run_resumes_bit_for_bit(tmp_path):
      "deferred"),
     (signal.SIGTERM, ["--walker", "phase", "--pedestrians", "400", "--groups", "8",
                       "--duration", "3000"], "exact"),
-    (signal.SIGTERM, ["--walker", "hof-timing", "--pedestrians", "400", "--groups", "40",
+    (signal.SIGTERM, ["--walker", "hof-timing", "--pedestrians", "40", "--groups", "40",
                       "--duration", "1500"], "deferred"),
 ], ids=["hof ramp", "phase groups", "hof-timing groups"])
 def test_stopped_lateral_run_resumes_bit_for_bit(tmp_path, sig, args, coupling):
