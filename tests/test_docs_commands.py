@@ -134,13 +134,16 @@ def test_the_pictures_come_from_commands_the_docs_show():
     for model, method in [("biped", ""), ("phase", " --method closed-form")]:
         assert make_pictures.DAMPING_COMMAND.format(model=model, f=1.03, method=method) in keys
     images = {p.name for p in (ROOT / "docs" / "images").iterdir()}
-    # the one other picture, the jointed body's gait, is its script's default output, and the
-    # docs show that script's command beside the picture
+    # the two other pictures, the jointed body's gait and its crowd on the deck, come from
+    # scripts whose commands the docs show beside them
     gait = "python scripts/jointed_gait_plot.py"
     assert gait in (ROOT / "docs" / "bodies.md").read_text()
     assert 'Path("docs/images/jointed_gait.png")' in (ROOT / "scripts"
                                                       / "jointed_gait_plot.py").read_text()
-    assert images == {"run.png", "crowd.png", make_pictures.DAMPING, "jointed_gait.png"}
+    still = "python scripts/render_bodies.py --bodies jointed --still docs/images/jointed_deck.png"
+    assert still in (ROOT / "docs" / "bodies.md").read_text().replace("\n", " ")
+    assert images == {"run.png", "crowd.png", make_pictures.DAMPING, "jointed_gait.png",
+                      "jointed_deck.png"}
 
 
 def _fresh_copy(dest: Path) -> Path:
