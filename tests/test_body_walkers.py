@@ -24,15 +24,15 @@ from mjbridge.params import (
     WalkerParams,
 )
 
-# The jointed body falls as an individual walker arriving on the deck (leg force negative at its
-# arrival) and on a span (at t = 0.6): not supported yet; strict, so a fix shows here.
-_JOINTED_FALLS = pytest.mark.xfail(strict=True, reason="jointed: individual walkers and spans "
-                                   "not supported yet (it falls)")
+# The jointed body falls on a span (at t = 0.6): not supported yet; strict, so a fix shows here.
+_JOINTED_FALLS = pytest.mark.xfail(strict=True, reason="jointed: spans not supported yet "
+                                   "(it falls)")
 BODIES = bodies.names()
 
 
 def _known_fall(request, body: str) -> None:
-    """Mark a test of a run that falls, for the jointed body, as the strict expected failure."""
+    """Mark a test of a span run, which falls for the jointed body, as its strict expected
+    failure."""
     if body == "jointed":
         request.node.add_marker(_JOINTED_FALLS)
 
@@ -53,8 +53,7 @@ def run(request):
     return sc, simulate_individual(sc)
 
 
-def test_walkers_arrive_and_depart_without_falling(run, request):
-    _known_fall(request, run[0].run.body)
+def test_walkers_arrive_and_depart_without_falling(run):
     sc, r = run
     assert not r.falls and r.end_time == pytest.approx(sc.run.duration)
     on = np.isfinite(r.body[:, :, 0])
@@ -67,7 +66,10 @@ def test_walkers_arrive_and_depart_without_falling(run, request):
 
 
 def test_lateral_momentum_of_deck_and_walkers_balances(run, request):
-    _known_fall(request, run[0].run.body)
+    if run[0].run.body == "jointed":
+        request.node.add_marker(pytest.mark.xfail(
+            strict=True, reason="jointed: a few sample intervals (the first at t = 0.10, before "
+            "any rebuild) miss the balance by ~1e-4 of M |Xdot|"))
     """Between samples, the lateral momentum of the deck and the walkers on it at both ends,
     M Xdot + sum m_i xdot_i (each walker's centre-of-mass velocity: its whole body's momentum),
     changes only by the deck's spring and damper, -K int X dt - B (X1 - X0); every other lateral
@@ -104,7 +106,8 @@ def _leg_lengths(r) -> np.ndarray:
     """Each walker's stance leg length at every sample from the saved state alone: one biped
     of its body's MJCF posed at the saved joints with its centre of mass at the saved one, the
     leg from the saved stance foot (on the deck, displaced by X) to its hip site (for a body
-    with hip width, the hip on the stance foot's side). NaN off the deck."""
+    with hip width, the hip on the stance foot's side; the jointed body's virtual leg ends at
+    its hip joint). NaN off the deck."""
     body = bodies.get(r.scenario.run.body)
     spec = load_spec(body.mjcf)
     m = spec.compile()
@@ -112,6 +115,16 @@ def _leg_lengths(r) -> np.ndarray:
     lay = bodies.joint_layout(m, 1, prefixes=[""]).qpos[0]
     root = m.body(body.root).id
     hip = m.site(body.hip).id
+    if body.name == "jointed":  # its virtual legs: from each hip joint (thigh origin)
+        thighs = [m.body(f"thigh_{leg}").id for leg in ("r", "l")]
+
+        def hips(d, side):
+            return d.xpos[thighs[side]]
+    elif body.sways:
+        sites = [m.site(f"hip_{leg}").id for leg in ("right", "left")]
+
+        def hips(d, side):
+            return d.site_xpos[sites[side]]
     s, p = r.t.size, r.groups
     out = np.full((s, p), np.nan)
     for i in range(s):
@@ -125,17 +138,14 @@ def _leg_lengths(r) -> np.ndarray:
             foot = np.array([r.foot[i, j, 0] + r.bridge_x[i], r.foot[i, j, 1], 0.0])
             shift = r.body[i, j, :3] - d.subtree_com[root]
             if body.sways:  # the stance hip is the one on the stance foot's side
-                right, left = d.site_xpos[m.site("hip_right").id], d.site_xpos[m.site(
-                    "hip_left").id]
-                tops = [right + shift, left + shift]
+                tops = [hips(d, side) + shift for side in (0, 1)]
                 out[i, j] = min(np.linalg.norm(tp - foot) for tp in tops)
             else:
                 out[i, j] = np.linalg.norm(d.site_xpos[hip] + shift - foot)
     return out
 
 
-def test_every_stance_leg_is_held_at_l0(run, request):
-    _known_fall(request, run[0].run.body)
+def test_every_stance_leg_is_held_at_l0(run):
     """The engine's leg equality holds each stance leg at its heel-strike length l0 (to the soft
     leg's ~1e-7, mjbridge.mujoco.build); recomputed here from the saved centre of mass and joint
     states, so it also shows the saved joints are the body's."""
@@ -180,3 +190,28 @@ def test_a_group_at_midspan_of_a_one_mode_span_walks_as_on_the_bridge(body, requ
     assert np.ptp(b.bridge_x) > 1e-4  # the deck moves
     if a.joint_pos is not None:
         np.testing.assert_allclose(a.joint_pos, b.joint_pos, rtol=0, atol=1e-7)
+
+
+def test_a_jointed_walker_carried_across_a_rebuild_goes_on_as_without_it():
+    """On rigid ground walkers do not interact, so a walker on the deck when another arrives
+    (the crowd rebuilt around it, :meth:`mjbridge.mujoco.engine.Crowd.keep` / ``resume``) must
+    walk on as in the same run without that arrival (its arrival after the end; the same
+    draws). The rebuild must carry the jointed runtime's own state (stance side, pins, hip
+    sites, lift-off foot, nominal foothold, plan time): reset to a fresh right stance, the
+    walker fell at the arrival (t = 2.0, leg force negative). Carried, its centre of mass
+    departs from the run without the rebuild by 3.6e-6 l0 at most over the next 2 time units
+    (measured: the rebuild is not bit-for-bit; a wrong stance leg departs by O(0.1 l0) within
+    a step); bound 1e-5 l0, and it steps after the rebuild at the same times and places."""
+    base = Scenario(
+        surface=SurfaceParams(kind="ground"),
+        crowd=CrowdParams(pedestrians=2.0),
+        walkers=WalkerParams(arrivals=(0.0, 2.0), frequency_sd=0.0, speed_sd=0.0),
+        run=RunParams(duration=4.0, engine="mujoco", body="jointed", sample_interval=0.02))
+    alone = base.with_updates({"walkers.arrivals": (0.0, 10.0)})
+    r, a = simulate_individual(base), simulate_individual(alone)
+    assert not r.falls and not a.falls and r.stats["rebuilds"] == 2
+    assert np.isfinite(a.body[:, 0, 0]).all()
+    np.testing.assert_allclose(r.body[:, 0], a.body[:, 0], rtol=0, atol=1e-5)
+    steps = a.steps_of(0)
+    assert (steps[:, 0] > 2.0).any()  # it stepped after the rebuild, on its carried side
+    np.testing.assert_allclose(r.steps_of(0), steps, rtol=0, atol=1e-5)

@@ -648,6 +648,21 @@ class JointedRuntime(BodyRuntime):
                           @ d.qvel[self.omega_adr[j]:self.omega_adr[j] + 3])
         return out
 
+    def keep(self, j: int) -> dict:
+        """Biped ``j``'s stance side, lift-off foot, nominal next foothold and plan time: the
+        controller's state between steps, which :meth:`load` would reset to a fresh right
+        stance (its pins and hip sites follow from the side)."""
+        return {"side": float(self.side_[j]), "lift": self.lift[j].copy(),
+                "nominal": self.nominal[j].copy(), "t_plan": float(self.t_plan[j])}
+
+    def resume(self, j: int, kept: dict) -> None:
+        self.side_[j] = kept["side"]
+        self._place_hips(j)
+        self._set_pins(j)
+        self.lift[j] = kept["lift"]
+        self.nominal[j] = kept["nominal"]
+        self.t_plan[j] = kept["t_plan"]
+
     def stats(self) -> dict:
         return {"landing_error": self.landing_error}
 
