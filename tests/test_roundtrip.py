@@ -180,16 +180,8 @@ def test_round_trip_fast(cell, tmp_path):
     round_trip(cell, tmp_path)
 
 
-# The jointed body's individual walkers fall on arriving (tests/test_body_walkers.py): their
-# steady cells are strict expected failures, so that a fix shows here.
-_JOINTED_FALLS = {"biped-jointed-ground-mujoco-individual-steady",
-                  "biped-jointed-bridge-mujoco-individual-steady"}
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("cell", [pytest.param(c, marks=pytest.mark.xfail(
-    strict=True, reason="jointed: individual walkers fall on arriving"))
-    if c.name in _JOINTED_FALLS else c for c in RUN if c not in FAST], ids=lambda c: c.name)
+@pytest.mark.parametrize("cell", [c for c in RUN if c not in FAST], ids=lambda c: c.name)
 def test_round_trip_slow(cell, tmp_path):
     round_trip(cell, tmp_path)
 
