@@ -46,6 +46,7 @@ ENGINE = None
 SHOOTING_TOL = 1e-9  # residual [sqrt(g l0), time units, l0]
 SHOOTING_EPS = 1e-6  # finite-difference step of the unknowns
 MAX_NEWTON = 12
+MAX_HALVINGS = 6  # damped Newton: shortest step 1/32 of Newton's
 ACCEPT_TOL = 1e-6  # largest residual accepted as converged
 
 # Columns of the sampled orbit (BodyGait.orbit), right-hip stance throughout (the second half
@@ -226,8 +227,18 @@ def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
             dz = np.zeros(x.size)
             dz[i] = SHOOTING_EPS
             jac[:, i] = (residual(x + dz) - residual(x - dz)) / (2.0 * SHOOTING_EPS)
-        x = x - np.linalg.solve(jac, r)
-        r = residual(x)
+        step = np.linalg.solve(jac, r)
+        # Damped Newton: a full step from a guess far from an unstable open-loop orbit can
+        # start a step the biped falls in (no residual); halve it until the biped walks.
+        for _ in range(MAX_HALVINGS):
+            try:
+                r = residual(x - step)
+                break
+            except MjbridgeError:
+                step = 0.5 * step
+        else:
+            r = residual(x - step)  # the fall's own error if even the shortest step falls
+        x = x - step
         it += 1
     if not np.abs(r).max() <= ACCEPT_TOL:
         raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, v = {v:g} "
