@@ -268,3 +268,19 @@ def test_a_lateral_velocity_error_dies_out_at_the_step_maps_rate():
         a, b = smap(a), smap(b)
     ratio = np.abs(smap.difference(b, a)).max() / 0.01
     assert ratio < 0.44, ratio
+
+
+def test_a_slow_walkers_gait_is_found_and_periodic():
+    """The fifth walker the default scenario draws for ``--ramp 2,2,20`` steps at f = 0.5865,
+    v = 0.3. A full Newton step from the point-mass guess there starts a step the open-loop
+    jointed body falls in (leg force negative), which lost the whole run; the damped Newton
+    (mjbridge.mujoco.shooting) halves it. The gait it finds is periodic: one step of the
+    engine's step map from its mid-stance state returns to it (to the shooting tolerance, 1e-9)
+    in one step period 1 / f."""
+    from mjbridge.mujoco.shooting import SHOOTING_TOL, body_gait, step_map
+    f, v, h = 0.5865, 0.3, 0.01
+    g = body_gait("jointed", f, v, h)
+    z = np.array([g.midstance_speed, g.push_off, g.midstance_x, g.midstance_xd, *g.internal])
+    nxt, t = step_map("jointed", f, v, h, z)
+    back = np.delete(nxt - z, 1)  # the push-off is an unknown of the map, not a state
+    assert np.abs(back).max() <= 2 * SHOOTING_TOL and abs(t - 1.0 / f) <= 2 * SHOOTING_TOL
