@@ -30,13 +30,14 @@ from mjbridge.result import FOOTSTEP_COLUMNS
 
 LATERAL = [FOOTSTEP_COLUMNS.index("push_lateral"), FOOTSTEP_COLUMNS.index("heel_lateral")]
 M_BRIDGE = 50.0
+DECK = Scenario().surface.bridge
 
 
 def _crowd(n: int, **updates) -> Scenario:
     values = {"walkers.individual": True, "crowd.pedestrians": n, "run.duration": 10.0,
-              "surface.bridge.mass": M_BRIDGE,
-              "surface.bridge.stiffness": 6888.0 * M_BRIDGE / 1614.0,
-              "surface.bridge.damping": 50.2 * M_BRIDGE / 1614.0,
+              "surface.bridge.mass": M_BRIDGE,  # the default deck scaled: same frequency, zeta
+              "surface.bridge.stiffness": DECK.stiffness * M_BRIDGE / DECK.mass,
+              "surface.bridge.damping": DECK.damping * M_BRIDGE / DECK.mass,
               "surface.bridge.initial_displacement": 0.01}
     values.update(updates)
     return Scenario().with_updates(values)

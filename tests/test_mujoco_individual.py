@@ -35,14 +35,15 @@ from mjbridge.mujoco.individual import simulate_individual as mujoco_run
 from mjbridge.params import Scenario
 
 M_BRIDGE = 50.0
+DECK = Scenario().surface.bridge
 
 
 def _ramp(**updates) -> Scenario:
     """3 walkers, 2 more every 20 time units, on a light bridge started at X = 0.01."""
     values = {"walkers.ramp": [3, 2, 20.0], "run.duration": 100.0,
-              "surface.bridge.mass": M_BRIDGE,
-              "surface.bridge.stiffness": 6888.0 * M_BRIDGE / 1614.0,
-              "surface.bridge.damping": 50.2 * M_BRIDGE / 1614.0,
+              "surface.bridge.mass": M_BRIDGE,  # the default deck scaled: same frequency, zeta
+              "surface.bridge.stiffness": DECK.stiffness * M_BRIDGE / DECK.mass,
+              "surface.bridge.damping": DECK.damping * M_BRIDGE / DECK.mass,
               "surface.bridge.initial_displacement": 0.01}
     values.update(updates)
     return Scenario().with_updates(values)
