@@ -24,17 +24,7 @@ from mjbridge.params import (
     WalkerParams,
 )
 
-# The jointed body falls on a span (at t = 0.6): not supported yet; strict, so a fix shows here.
-_JOINTED_FALLS = pytest.mark.xfail(strict=True, reason="jointed: spans not supported yet "
-                                   "(it falls)")
 BODIES = bodies.names()
-
-
-def _known_fall(request, body: str) -> None:
-    """Mark a test of a span run, which falls for the jointed body, as its strict expected
-    failure."""
-    if body == "jointed":
-        request.node.add_marker(_JOINTED_FALLS)
 
 
 def _scenario(body: str, duration: float = 6.0) -> Scenario:
@@ -165,7 +155,7 @@ def test_individual_body_runs_are_deterministic(run):
 
 
 @pytest.mark.parametrize("body", BODIES)
-def test_a_group_at_midspan_of_a_one_mode_span_walks_as_on_the_bridge(body, request):
+def test_a_group_at_midspan_of_a_one_mode_span_walks_as_on_the_bridge(body):
     """The Millennium north span's one mode has the bridge's M, K and B and phi = 1 at
     mid-span, where a P-group crowd is placed: its run is the bridge's, though each foot is a
     body of its own tied to the mode (mjbridge.mujoco.span) rather than a site on the deck. The
@@ -173,8 +163,9 @@ def test_a_group_at_midspan_of_a_one_mode_span_walks_as_on_the_bridge(body, requ
     pedestrians) leaning its legs across (the pelvis's hips are 0.085 l0 beside its centre)
     must still match to ~1e-8, not by the leg softness a nearly massless foot body would give
     it (measured 0.06 l0 apart after 2 time units before the legs' weights were taken without
-    the feet)."""
-    _known_fall(request, body)
+    the feet), nor by the pin softness of a toe pinned to that body (the jointed body's toe
+    drifted off its foot and it fell at t = 0.6 before the feet weighed as the deck,
+    mjbridge.mujoco.build)."""
     base = Scenario().with_updates({"crowd.pedestrians": 50.0, "crowd.groups": 1,
                                     "run.duration": 2.0, "run.engine": "mujoco",
                                     "run.body": body})

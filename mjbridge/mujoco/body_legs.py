@@ -45,7 +45,6 @@ from mjbridge.mujoco.bodies import (
     register,
     site_jacobian,
 )
-from mjbridge.mujoco.surface import SURFACE_BODY
 
 LEGS = ("a", "b")
 JOINTS = ("roll", "pitch", "length")
@@ -69,11 +68,6 @@ def leg_angles(u: np.ndarray) -> tuple[float, float]:
     The link's axis is ``R_y(roll) R_x(pitch) (0, 0, -1) = (-sin r cos p, sin p, -cos r cos p)``.
     """
     return math.atan2(-u[0], -u[2]), math.asin(max(-1.0, min(1.0, u[1])))
-
-
-def _deck_body(m: mujoco.MjModel) -> int:
-    """The scene's surface body (the deck; mode 1 on a span)."""
-    return int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, SURFACE_BODY))
 
 
 class LegsRuntime(BodyRuntime):
@@ -132,13 +126,8 @@ class LegsRuntime(BodyRuntime):
         self.gain_pos = kp
         self.bias_pos = np.stack([np.zeros_like(kp), -kp, -kv], axis=-1)
         self.gain_vel = kv
-        # MuJoCo softens a connect equality by its bodies' inverse weights at qpos0: a span's
-        # foot body (mjbridge.mujoco.span, FOOT_MASS = 1e-6 m_h) would make the pin ~1e6 times
-        # softer than on a deck body. Its pin is given the deck's weight (the scene's surface
-        # body, mode 1 on a span), as on a bridge; nothing else reads a foot body's weight.
-        if crowd.deck is not None:
-            feet = m.site_bodyid[crowd.cmj.foot_site]
-            m.body_invweight0[feet] = m.body_invweight0[_deck_body(m)]
+        # On a span the pins weigh as on a deck body (the builder gives each foot body the
+        # deck's inverse weight: mjbridge.mujoco.build._feet_weigh_as_the_deck).
         self.stance = np.zeros(p, dtype=np.int64)
         self.lift_foot = np.zeros((p, 2))  # foot the swing leg lifted off, surface frame [l0]
         self.t_plan = np.zeros(p)  # when each biped's next foot was planned [time units]

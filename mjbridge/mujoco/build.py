@@ -256,6 +256,7 @@ def build(scenario: Scenario, crowd: CrowdModel) -> CrowdMj:
                                                          [prefix(j) for j in range(p)])
     if deck is not None and body.name != _bodies.POINT_MASS.name:
         _legs_off_the_feet(model, leg, hip, foot, deck.foot_dof)
+        _feet_weigh_as_the_deck(model, foot)
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     return CrowdMj(
@@ -296,3 +297,16 @@ def _legs_off_the_feet(model: mujoco.MjModel, leg: np.ndarray, hip: np.ndarray,
         out = np.zeros(model.nv)
         mujoco.mj_solveM(model, data, out.reshape(1, -1), row.reshape(1, -1))
         model.tendon_invweight0[leg[i]] = float(row @ out)
+
+
+def _feet_weigh_as_the_deck(model: mujoco.MjModel, foot: np.ndarray) -> None:
+    """On a span, each foot body's inverse weight at qpos0 (``body_invweight0``) the deck
+    body's (the scene's surface body, mode 1). MuJoCo softens a connect equality by the inverse
+    weights of its two bodies, so a toe pinned to a span's nearly massless foot body
+    (:mod:`.span`, FOOT_MASS = 1e-6 m_h) would be held ~1e6 times more softly than one pinned
+    to the deck on a bridge: the pin of a body whose stance leg is a jointed link then lets its
+    toe drift off the foot (the ``jointed`` body's stance knee straightened and it fell at
+    t = 0.6). Nothing else reads a foot body's weight (the tie and the leg are tendons)."""
+    feet = model.site_bodyid[foot]
+    deck = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, _surface.SURFACE_BODY))
+    model.body_invweight0[feet] = model.body_invweight0[deck]
