@@ -55,7 +55,7 @@ def test_walkers_arrive_and_depart_without_falling(run):
         assert np.array_equal(np.isnan(r.joint_pos).all(axis=-1), ~on)
 
 
-def test_lateral_momentum_of_deck_and_walkers_balances(run, request):
+def test_lateral_momentum_of_deck_and_walkers_balances(run):
     """Between samples, the lateral momentum of the deck and the walkers on it at both ends,
     M Xdot + sum m_i xdot_i (each walker's centre-of-mass velocity: its whole body's momentum),
     changes only by the deck's spring and damper, -K int X dt - B (X1 - X0); every other lateral
@@ -67,10 +67,6 @@ def test_lateral_momentum_of_deck_and_walkers_balances(run, request):
     1e-7 of M |Xdot|. A walker is left out of the interval it arrives at the end of (its
     arrival state is set at a sample), and the interval of a departure (the walker pushed on
     the deck until it left, at a sample where it is already off) is skipped."""
-    if run[0].run.body == "jointed":
-        request.node.add_marker(pytest.mark.xfail(
-            strict=True, reason="jointed: each interval holding a heel strike misses the "
-            "balance by ~3e-6 of M |Xdot| (its landing placement moves the joints, rates kept)"))
     sc, r = run
     b = sc.surface.bridge
     big_m, k, damp = b.mass, b.stiffness, b.damping

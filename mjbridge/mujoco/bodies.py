@@ -455,6 +455,27 @@ def site_jacobian(m: mujoco.MjModel, d: mujoco.MjData, site: int) -> np.ndarray:
     return jac
 
 
+def com_velocity(crowd, j: int) -> np.ndarray:
+    """(3,) biped ``j``'s centre-of-mass velocity now [sqrt(g l0)]: its whole body's momentum
+    per unit mass (kinematics run here)."""
+    m, d = crowd.m, crowd.d
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    mujoco.mj_comVel(m, d)
+    mujoco.mj_subtreeVel(m, d)
+    return d.subtree_linvel[crowd.cmj.root_body[j]].copy()
+
+
+def keep_momentum(crowd, j: int, before: np.ndarray) -> None:
+    """After a landing placement has moved biped ``j``'s links with their joint rates kept
+    (which changes what those rates mean in the world), give it back its centre-of-mass
+    velocity ``before`` (:func:`com_velocity`) by its root's rate: the placement is no force,
+    so it must not change the biped's momentum (the heel strike's projection then exchanges
+    momentum with the deck, equal and opposite, as the point mass's jump does)."""
+    dof = crowd.cmj.root_dof[j]
+    crowd.d.qvel[dof] += before - com_velocity(crowd, j)
+
+
 def pin_toe_rates(crowd, j: int, toe: int, dofs: np.ndarray) -> None:
     """Set biped ``j``'s stance-leg joint rates ``dofs`` so that its toe site ``toe`` moves with
     its (moving) foot site: the pinned foot's velocity constraint, solved for that leg's joints

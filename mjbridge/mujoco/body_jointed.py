@@ -59,7 +59,13 @@ Mechanism and joint-level layer, per biped (legs ``r``, ``l``; one in stance, on
   push-off, delivered through the tendon at the hip) and its projection, which zeroes the rates
   of every leg tendon and every active pin (:meth:`JointedRuntime.extra_rows`). At heel strike
   the swing toe's small servo error is removed by placing it exactly on the foot by its joints
-  (``landing_error``), its pin is switched on and the old one off, and the hip sites swap.
+  (``landing_error``; ~0.01 l0), its pin is switched on and the old one off, and the hip sites
+  swap. The placement moves the leg's links with their joint rates kept, which changes what
+  those rates mean in the world (kept, the body's lateral momentum would jump by ~1e-4
+  m_h sqrt(g l0) at each landing with nothing on the deck); the root's rate gives the body back
+  its centre-of-mass velocity,
+  as the ``legs`` model's landing does, so that only the projection's impulses, equal and
+  opposite on the deck, change it.
 
 Every torque is computed at every evaluation of MuJoCo's dynamics (every RK4 stage, the
 engine's re-steps included) by one compiled kernel over all bipeds (:func:`joint_control`),
@@ -90,6 +96,8 @@ from mjbridge.mujoco.assets import load_spec
 from mjbridge.mujoco.bodies import (
     BodyModel,
     BodyRuntime,
+    com_velocity,
+    keep_momentum,
     pin_toe_rates,
     pinned_leg_force,
     recentre,
@@ -249,7 +257,8 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
         trunk, quat_adr, omega_adr, root_dof: (P,) trunk (root) body, its ball joint's
             addresses and its first slide's dof.
         thigh, shank: (P, 2) bodies.
-        kp, kd: (P, 3) trunk PD per principal axis; sw_kp, sw_kd: (P, 3) swing servo gains.
+        kp, kd: (P, 3) trunk PD per principal axis; sw_kp, sw_kd: (P, 3, 3) swing servo
+            gains (joint space).
         lift, nominal, plan: (P, 2) surface-frame feet (lifted off, nominal next, planned);
             armed: (P,) 1 once planned; t_plan: (P,) time of the plan (+inf: not yet seen;
             written here the first time a plan is seen).
@@ -262,6 +271,8 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
         xfrc[surface, k] = 0.0
     q = np.empty(3)
     qd = np.empty(3)
+    err = np.empty(3)
+    errd = np.empty(3)
     om = np.empty(3)
     hipv = np.empty(3)
     for j in range(trunk.shape[0]):
@@ -295,8 +306,12 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
         swing_motion(j, w, time, xs, xsd, hw, hipv, e9, om, lift, nominal,
                      plan, armed, t_plan, step, width, consts, q, qd)
         for i in range(3):
-            u = (sw_kp[j, i] * (q[i] - qpos[p_qadr[j, w, i]])
-                 + sw_kd[j, i] * (qd[i] - qvel[p_dadr[j, w, i]]))
+            err[i] = q[i] - qpos[p_qadr[j, w, i]]
+            errd[i] = qd[i] - qvel[p_dadr[j, w, i]]
+        for i in range(3):
+            u = 0.0
+            for k in range(3):
+                u += sw_kp[j, i, k] * err[k] + sw_kd[j, i, k] * errd[k]
             u = min(max(u, -limit[j]), limit[j])
             ctrl[act[j, w, i]] = u
             if i < 2:  # the swing hip's reaction on the pelvis, -u e_i: the stance leg takes it
@@ -338,6 +353,27 @@ def joint_control(qpos, qvel, xmat, xpos, xaxis, xanchor, site_xpos, toe_site, t
         xfrc[surface, 4] -= tn * n1
         xfrc[surface, 5] -= tn * n2
     return 0
+
+
+def swing_inertia(m: mujoco.MjModel, jid: np.ndarray, qadr: np.ndarray,
+                  dadr: np.ndarray) -> np.ndarray:
+    """(P, 3, 3) each biped's leg joint-space inertia (its block of MuJoCo's mass matrix: the
+    pelvis and the other joints held) at the template's pose, hip at 0 and knee at -KNEE_AT_L0.
+
+    The block couples flexion and knee strongly (the shank swings with both): gains from its
+    diagonal alone (the leg's inertia about the hip, the shank's about the knee) leave the
+    knee's damping acting on the much smaller inertia that remains when the hip moves too, a
+    pole near -200 per time unit (about -2 h^-1 at h = 0.01, at the edge of RK4's stability,
+    and under-resolved by it: the lift-off transient then broke the lateral momentum balance
+    by ~1e-5 per step); with the whole block every mode sits at -SWING_OMEGA.
+    """
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[qadr[:, 2]] = -KNEE_AT_L0
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    return np.stack([full[np.ix_(dofs, dofs)] for dofs in dadr])
 
 
 class JointedRuntime(BodyRuntime):
@@ -404,16 +440,13 @@ class JointedRuntime(BodyRuntime):
         inertia = m.body_inertia[self.trunk]  # (P, 3) the trunk's principal inertia
         self.kp = inertia * TRUNK_OMEGA**2
         self.kd = inertia * 2.0 * TRUNK_ZETA * TRUNK_OMEGA
-        # Swing servo gains from the compiled segments (scaled by N/P): the hip joints see the
-        # leg's inertia about the hip (knee at the template's flexion taken straight, parallel
-        # axes), the knee the shank's about the knee.
-        mt, ms = m.body_mass[self.thigh[:, 0]], m.body_mass[self.shank[:, 0]]
-        it, is_ = m.body_inertia[self.thigh[:, 0], 0], m.body_inertia[self.shank[:, 0], 0]
-        about_hip = it + mt * THIGH_COM**2 + is_ + ms * (THIGH + SHANK_COM) ** 2
-        about_knee = is_ + ms * SHANK_COM**2
-        inert = np.stack([about_hip, about_hip, about_knee], axis=-1)
-        self.sw_kp = inert * SWING_OMEGA**2
-        self.sw_kd = inert * 2.0 * SWING_OMEGA
+        # Swing servo gains from the compiled segments (scaled by N/P): the leg's joint-space
+        # inertia B (3 x 3, abduction, flexion, knee; the pelvis held) at the template's knee
+        # flexion, K = B SWING_OMEGA^2 and D = 2 B SWING_OMEGA, so that every mode of the leg
+        # is critically damped at SWING_OMEGA (:func:`swing_inertia`).
+        inert = swing_inertia(m, self.jid[:, 0], self.qadr[:, 0], self.dadr[:, 0])
+        self.sw_kp = np.ascontiguousarray(inert * SWING_OMEGA**2)
+        self.sw_kd = np.ascontiguousarray(inert * 2.0 * SWING_OMEGA)
         self.side_ = np.ones(p)
         self.lift = np.zeros((p, 2))
         self.nominal = np.zeros((p, 2))
@@ -608,8 +641,10 @@ class JointedRuntime(BodyRuntime):
             toe = d.site_xpos[self.toe[j, old]]
             xs, _ = cr.cmj.surface.state(d)
             self.lift[j] = (toe[0] - xs, toe[1])
+            before = com_velocity(cr, j)
             self.landing_error = max(self.landing_error,
                                      self.place_on(j, 1 - old, self._world_foot(j)))
+            keep_momentum(cr, j, before)  # the landing is no force
             self.side_[j] = -self.side_[j]
             self._place_hips(j)
             self._set_pins(j)

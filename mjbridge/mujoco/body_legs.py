@@ -38,7 +38,9 @@ from mjbridge.mujoco.assets import load_spec
 from mjbridge.mujoco.bodies import (
     BodyModel,
     BodyRuntime,
+    com_velocity,
     deck_under_foot,
+    keep_momentum,
     pin_toe_rates,
     pinned_leg_force,
     recentre,
@@ -308,32 +310,19 @@ class LegsRuntime(BodyRuntime):
         cr = self.crowd
         m, d = cr.m, cr.d
         mujoco.mj_kinematics(m, d)
-        c = cr.cmj
         for j in group:
             old = self.stance[j]
             new = 1 - old
             foot = self._foot(j)
-            before = self._momentum(j)
+            before = com_velocity(cr, j)
             self.landing_error = max(self.landing_error, self.place_on(j, new, foot))
-            # moving the link changes what its joint rates mean in the world: keep the biped's
-            # momentum (its centre of mass's velocity) by its root's rate, as the landing is
-            # no force
-            d.qvel[c.root_dof[j]] += before - self._momentum(j)
+            keep_momentum(cr, j, before)  # the landing is no force
             self.lift_foot[j] = self._stance_foot_before(j)
             self.set_stance(j, new)
             cr.armed[j] = 0  # the new swing leg heads for the next, not yet planned, foot
             self.was_armed[j] = False
         mujoco.mj_kinematics(m, d)
         self.before_step()
-
-    def _momentum(self, j: int) -> np.ndarray:
-        """(3,) biped ``j``'s centre-of-mass velocity now [sqrt(g l0)] (kinematics run here)."""
-        m, d = self.crowd.m, self.crowd.d
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_comVel(m, d)
-        mujoco.mj_subtreeVel(m, d)
-        return d.subtree_linvel[self.crowd.cmj.root_body[j]].copy()
 
     def _stance_foot_before(self, j: int) -> np.ndarray:
         """The old stance foot (surface frame), from its toe: the foot it was pinned to."""
