@@ -39,10 +39,11 @@ Mechanism and joint-level layer, per biped (legs ``r``, ``l``; one in stance, on
   about its own axis, so otherwise the pin's force would balance it, a ground force the
   template lacks: with the legs nearly massless the body then walks as the ``pelvis`` model
   within O(leg mass), ``tests/test_mujoco_jointed.py``).
-* **swing leg**: joint-space PD servo (``SWING_OMEGA``, critically damped, gains from the leg's
-  inertia about the hip and the shank's about the knee) on the inverse kinematics of a
-  prescribed point-foot path: the direction from the hip to a point moving from the foot it
-  lifted off towards the next foothold along a smoothstep s of the heel-strike guard's progress
+* **swing leg**: joint-space PD servo (``SWING_OMEGA``, every mode critically damped: gain
+  matrices from the leg's 3 x 3 joint-space inertia, :func:`swing_inertia`) on the inverse
+  kinematics of a prescribed point-foot path: the direction from the hip to a point moving
+  from the foot it lifted off towards the next foothold along a smoothstep s of the
+  heel-strike guard's progress
   ``sigma = 1 - g / g0`` (g = |reach - next foot|^2 - l0^2, g0 = 2 d^2 + w^2 its nominal value
   at lift-off), at the length ``l0 (1 - 4 CLEARANCE s (1 - s))``: l0 at lift-off and at heel
   strike, shorter by the clearance at mid-swing (by flexing the knee), never beyond reach
@@ -53,8 +54,9 @@ Mechanism and joint-level layer, per biped (legs ``r``, ``l``; one in stance, on
   the hip's, trunk's and surface's motion (``RATE_DELTA``). The inverse kinematics is analytic
   (hip abduction, flexion and knee of a two-segment leg) and the servo is a PD in joint space,
   not an operational-space law: the swing leg is light (0.161 of the body), its path is a
-  prescribed smooth curve, and a stiff joint servo tracks it within about 1e-3 rad without the
-  mass matrix's inverse per step.
+  prescribed smooth curve, and a joint servo tracks it within about 0.02 rad (its lag at
+  mid-stance on the rigid-ground orbit at most 0.015) without the mass matrix's inverse per
+  step.
 * **push-off** and **heel strike**: the engine's impulses along the virtual leg (the template's
   push-off, delivered through the tendon at the hip) and its projection, which zeroes the rates
   of every leg tendon and every active pin (:meth:`JointedRuntime.extra_rows`). At heel strike
@@ -360,12 +362,16 @@ def swing_inertia(m: mujoco.MjModel, jid: np.ndarray, qadr: np.ndarray,
     """(P, 3, 3) each biped's leg joint-space inertia (its block of MuJoCo's mass matrix: the
     pelvis and the other joints held) at the template's pose, hip at 0 and knee at -KNEE_AT_L0.
 
-    The block couples flexion and knee strongly (the shank swings with both): gains from its
-    diagonal alone (the leg's inertia about the hip, the shank's about the knee) leave the
-    knee's damping acting on the much smaller inertia that remains when the hip moves too, a
-    pole near -200 per time unit (about -2 h^-1 at h = 0.01, at the edge of RK4's stability,
-    and under-resolved by it: the lift-off transient then broke the lateral momentum balance
-    by ~1e-5 per step); with the whole block every mode sits at -SWING_OMEGA.
+    The block couples flexion and knee strongly (the shank swings with both). Gains from its
+    diagonal alone (the leg's inertia about the hip, the shank's about the knee) would leave
+    the knee's damping acting on the much smaller inertia that remains when the hip moves too:
+    a pole at -170 to -270 per time unit (measured along the rigid-ground gait, the pelvis held
+    or free), -1.7 to -2.7 per step at h = 0.01, at the edge of RK4's stability (-2.79) and
+    under-resolved by it, so that the lift-off transient would break the deck and walkers'
+    lateral momentum balance by ~1e-5 m_h sqrt(g l0) per step (RK4's error on the body's
+    momentum, which is not linear in MuJoCo's coordinates). With the whole block every mode of
+    the leg, the pelvis held, is at -SWING_OMEGA at this pose (measured -11 to -24 along the
+    gait; -71 to -85 with the pelvis free, which the stance leg does not leave it).
     """
     d = mujoco.MjData(m)
     d.qpos[:] = m.qpos0
