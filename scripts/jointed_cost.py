@@ -6,8 +6,9 @@ One walker of the ``jointed`` body on rigid ground (paper preset, its own gains,
 MuJoCo engine) for ``duration`` time units, sampled every ``sample``; over the last ``window``:
 :func:`mjbridge.analysis.metabolic.joint_work_cost` (each joint's positive and negative work
 charged with Margaria's efficiencies, the resting rate, the push-off and heel-strike impulses)
-beside the paper's model on the same run (:func:`mjbridge.analysis.metabolic.mean_cost`), and
-each joint's positive and negative work per unit distance. Prints markdown tables.
+beside the paper's model (:func:`mjbridge.analysis.metabolic.mean_cost`, whose leg-force law is
+the point mass's, so it is taken on the point mass's run of the same scenario), and each
+joint's positive and negative work per unit distance. Prints markdown tables.
 """
 
 from __future__ import annotations
@@ -29,17 +30,18 @@ def main() -> None:
                   run=RunParams(duration=args.duration, timestep=0.01, engine="mujoco",
                                 body="jointed", sample_interval=args.sample))
     res = simulate(sc)
-    if res.falls:
-        raise SystemExit(f"the walker fell: {res.falls}")
+    point = simulate(sc.with_updates({"run.body": "point-mass"}))
+    if res.falls or point.falls:
+        raise SystemExit(f"a walker fell: {res.falls or point.falls}")
     cost = metabolic.joint_work_cost(res, window=args.window)
-    paper = metabolic.mean_cost(res, window=args.window)
+    paper = metabolic.mean_cost(point, window=args.window)
     print("| cost per unit distance (m g l0 per l0) | `jointed` |")
     print("|---|---:|")
     print(f"| joint work (hip abduction, hip flexion, knee of both legs) | {cost['joints']:.3f} |")
     print(f"| resting rate | {cost['rest']:.3f} |")
     print(f"| push-off and heel-strike impulses | {cost['impulses']:.3f} |")
     print(f"| total, joint-work estimate | {cost['total']:.3f} |")
-    print(f"| the paper's model (`metabolic.mean_cost`) on the same run | {paper:.3f} |")
+    print(f"| the paper's model (`metabolic.mean_cost`), the point mass's same run | {paper:.3f} |")
     print()
     print("| joint | positive work per unit distance | negative |")
     print("|---|---:|---:|")

@@ -294,7 +294,7 @@ def test_gain_rule_gives_the_jointed_body_its_lateral_gains():
     """bodies.GAIN_RULE for the jointed body (scripts/body_gains.py --lateral): with the paper's
     k3 = 2 no k2 gives its rigid-ground step map the margin (1.2, the best of the former k2
     grid, and the paper's 2 both above 1), so k3 is raised by the least 0.1 step that, with its most
-    stable k2, gives the point mass's margin within 0.03: k3 = 2.1, k2 = 1.7 (0.706, smaller
+    stable k2, gives the point mass's margin within 0.03: k3 = 2.1, k2 = 1.7 (0.695, smaller
     than 0.05 to either side of k2)."""
     import importlib.util
     from pathlib import Path

@@ -47,12 +47,12 @@ def test_walks_on_rigid_ground_on_its_nominal_feet():
     holds still.
 
     The bounds: the shooting orbit's feet are 0.17 l0 apart to within 0.001 (its heel strikes
-    land the toe 0.16919 apart, measured over 300 time units: sd 4.7e-6), so 0.01 bounds width
-    and length. The start is off the closed-loop orbit (the first widths swing by 0.003 about
-    it), and the stable step map (largest multiplier 0.706) shrinks that: its Jacobian takes a
-    unit lateral velocity error to 0.219 in 8 steps (0.706^8 = 0.062 times the transient of
+    land the toe 0.16922 apart, measured over 300 time units: sd 6.0e-6), so 0.01 bounds width
+    and length. The start is off the closed-loop orbit (the first widths swing by 0.0015 about
+    it), and the stable step map (largest multiplier 0.695) shrinks that: its Jacobian takes a
+    unit lateral velocity error to 0.215 in 8 steps (0.695^8 = 0.055 times the transient of
     the non-normal map), so the widths of the last 8 steps spread by less than 0.25 of the
-    spread of the 8 before (measured 0.07); with the former k2 = 1.2, k3 = 2 (multiplier
+    spread of the 8 before (measured 0.067); with the former k2 = 1.2, k3 = 2 (multiplier
     1.016) they drifted by 0.004 over these steps."""
     sc = _scenario(duration=30.0)
     res = simulate(sc)
@@ -251,8 +251,8 @@ def test_a_lateral_velocity_error_dies_out_at_the_step_maps_rate():
     steps later.
 
     The bound: the map's Jacobian at its fixed point with the body's gains (k2 = 1.7, k3 = 2.1;
-    largest multiplier 0.706, measured: ``python scripts/body_gains.py --lateral``) takes a unit
-    ``xdot`` error to 0.219 in 8 steps (its largest coordinate; 0.706^8 = 0.062 times the
+    largest multiplier 0.695, measured: ``python scripts/body_gains.py --lateral``) takes a unit
+    ``xdot`` error to 0.215 in 8 steps (its largest coordinate; 0.695^8 = 0.055 times the
     transient of the non-normal map); 0.44 is twice that, for the error's quadratic terms
     (relative size O(0.01)). With the former k2 = 1.2 and the paper's k3 = 2 (multiplier
     1.017) the error does not shrink and this fails. Both runs start on the shooting

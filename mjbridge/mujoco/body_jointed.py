@@ -143,10 +143,11 @@ REPLAN_BLEND = 0.3  # time over which the swing target moves to a new plan [time
 RATE_DELTA = 1e-4  # central-difference step of the swing target's rates [time units]
 LOAD_ITERATIONS = 14  # loading: stance toe / leg sphere / centre of mass (error x ~0.15 each)
 # bodies.GAIN_RULE: with k3 the paper's 2 the rigid-ground step map's largest multiplier (15
-# coordinates) is above 1 at every k2 measured (1.0171 at k2 = 1.2, 1.0238 at 1.4, 1.0647 at
-# 1.7, 1.0767 at the paper's 2), so k3 is raised by the rule's least 0.1 step, 2.1, where the
-# most stable k2 is 1.7 (0.7062; 0.7140 at 1.65, 0.8064 at 1.75): scripts/body_gains.py
-# --lateral; why the velocity gain: models/README.md, Jointed.
+# coordinates) is above 1 at every k2 measured (1.0172 at k2 = 1.2, 1.0755 at the paper's 2),
+# so k3 is raised by the rule's least 0.1 step, 2.1, where the most stable k2 is 1.7 (0.6951;
+# 0.7236 at 1.64, 0.7047 at 1.66, 0.8038 at 1.75; the map is not smooth at 1.65 itself, where
+# its finite differences give 15.8): scripts/body_gains.py --lateral, --k2 K --k3 K3; why the
+# velocity gain: models/README.md, Jointed.
 K2_FACTOR = 0.85  # k2 = 1.7 with the paper's gains (the pelvis model's)
 K3_FACTOR = 1.05  # k3 = 2.1 with the paper's gains
 
