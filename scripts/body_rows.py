@@ -1,7 +1,7 @@
 """Recompute some bodies' rows of a saved ``mjbridge reproduce bodies`` table, after a body changed.
 
     python scripts/body_rows.py jointed [--out docs/reproduction] [--report REPRODUCTION.md]
-                                        [--jobs N] [--quick]
+                                        [--jobs N] [--quick] [--columns C ...]
 
 Runs :func:`mjbridge.experiments.paper.bodies` for the named bodies alone (their nominal gait,
 rigid-ground multipliers, bridge runs and comparison row, with the settings of the saved table)
@@ -10,6 +10,11 @@ every other row, the anchors and the walker model's row stay as they were. The f
 again from the saved file and the report's bodies rows and section rewritten from it
 (:func:`mjbridge.experiments.report.update_bodies`). ``meta.rows_updated`` records which rows
 were recomputed and how long each took.
+
+``--columns``: only those columns of the comparison table (``paper.BODY_COLUMNS``: damping,
+"critical damping", "critical floquet", "critical simulation", ramp) are recomputed
+(:func:`mjbridge.experiments.paper.body_table`) and put into the saved rows; the gait, the
+bridge runs and the other columns stay as saved.
 """
 
 from __future__ import annotations
@@ -22,11 +27,28 @@ from pathlib import Path
 
 from mjbridge.errors import MjbridgeError
 from mjbridge.experiments import figures
-from mjbridge.experiments.paper import Context, bodies
+from mjbridge.experiments.paper import BODY_COLUMNS, Context, bodies, body_table
 from mjbridge.experiments.report import update_bodies
 from mjbridge.files import write_text
 
 KEYS = ("headline", "models", "gaits", "comparison", "meta")
+# A row's entries that say what it is, not what a column measured.
+ROW_IDENTITY = ("engine", "walker", "body", "damping_method")
+
+
+def _columns(ctx: Context, data: dict, names: list[str], columns: list[str]) -> None:
+    """Put ``columns`` of ``names``' rows, recomputed, into the saved table ``data``."""
+    rows = data["comparison"]["rows"]
+    missing = [n for n in names if n not in rows]
+    if missing:
+        raise MjbridgeError(f"no saved row for {', '.join(missing)}: recompute whole rows")
+    new = body_table(ctx, tuple(names), columns=tuple(columns))["rows"]
+    for name in names:
+        for key, value in new[name].items():
+            if key == "critical":
+                rows[name].setdefault("critical", {}).update(value)
+            elif key not in ROW_IDENTITY:
+                rows[name][key] = value
 
 
 def _saved(path: Path, quick: bool) -> dict:
@@ -50,6 +72,8 @@ def main(argv=None) -> int:
     ap.add_argument("--report", type=Path, default=Path("REPRODUCTION.md"))
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--columns", nargs="+", choices=BODY_COLUMNS,
+                    help="recompute only these columns of the rows")
     args = ap.parse_args(argv)
     try:
         path = args.out / "bodies.json"
@@ -58,14 +82,18 @@ def main(argv=None) -> int:
         ctx = Context(quick=args.quick, jobs=args.jobs, cache_dir=None,
                       preset=preset)
         start = time.perf_counter()
-        new = bodies(ctx, tuple(args.names))
+        if args.columns:
+            _columns(ctx, data, args.names, args.columns)
+        else:
+            new = bodies(ctx, tuple(args.names))
+            for name in args.names:
+                for key in ("headline", "models", "gaits"):
+                    data[key][name] = new[key][name]
+                data["comparison"]["rows"][name] = new["comparison"]["rows"][name]
         wall = time.perf_counter() - start
-        for name in args.names:
-            for key in ("headline", "models", "gaits"):
-                data[key][name] = new[key][name]
-            data["comparison"]["rows"][name] = new["comparison"]["rows"][name]
         data["meta"].setdefault("rows_updated", {}).update(
-            {name: {"wall_seconds": wall, "with": list(args.names)} for name in args.names})
+            {name: {"wall_seconds": wall, "with": list(args.names),
+                    "columns": list(args.columns or BODY_COLUMNS)} for name in args.names})
         write_text(path, json.dumps(data, indent=1))
         saved = json.loads(path.read_text(encoding="utf-8"))
         figures.PLOTTERS["bodies"](saved, args.out / "bodies.png")

@@ -160,15 +160,8 @@ def test_reproduce_bodies_report_updates_its_rows_and_section_in_place(tmp_path)
     assert report.read_text().split("\n") == once
 
 
-# The pelvis's in-step Floquet search doubles n to 512, where the step map finds no walking
-# state (its multipliers are 0.974-0.988 for n = 1-256): a known failure, strict.
-PELVIS_FLOQUET = pytest.mark.xfail(strict=True, reason="pelvis: no in-step walking state at "
-                                   "n = 512 (stance hip out of reach)")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(b, marks=PELVIS_FLOQUET) if b == "pelvis" else b
-                                  for b in bodies.names() if "/" not in b] + ["hof"])
+@pytest.mark.parametrize("name", [b for b in bodies.names() if "/" not in b] + ["hof"])
 def test_every_method_runs_for_every_body(name):
     """Every column of the quick table for every registered body and hof: each N_crit method
     gives a number or an outcome (a fall, none), never an error message, and a fall is a bool."""

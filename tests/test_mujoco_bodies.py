@@ -313,3 +313,36 @@ def test_gain_rule_gives_the_jointed_body_its_lateral_gains():
     assert best < 0.681 + 0.03
     assert best < mod.largest("jointed", g.k2 - 0.05, g.k3)
     assert best < mod.largest("jointed", g.k2 + 0.05, g.k3)
+
+
+@pytest.mark.slow
+def test_a_heavy_in_step_crowd_s_orbit_is_found_by_continuation_in_the_crowd():
+    """512 pelvis walkers in step: Newton from the nominal gait (deck at rest) cannot find the
+    orbit, whose deck the crowd holds far from rest; continued from 256 walkers it is a fixed
+    point of the 512-walker map to rounding, with the deck displaced the way the lighter
+    crowds' orbits grow, and unstable (the in-step N_crit lies below 512)."""
+    from mjbridge.analysis import floquet as fq
+    from mjbridge.errors import MjbridgeError
+
+    def smap(n):
+        sc = Scenario(surface=SurfaceParams(kind="bridge"),
+                      crowd=CrowdParams(pedestrians=n, groups=1),
+                      run=RunParams(engine="mujoco", body="pelvis"))
+        return fq.SectionMap(sc, crossings=1, engine="mujoco")
+
+    heavy = smap(512.0)
+    try:
+        _, direct = fq.fixed_point(heavy)
+    except MjbridgeError:
+        direct = np.inf
+    assert direct > fq.FOUND
+    s, residual = fq._crowd_fixed_point(heavy, lambda sc: fq.SectionMap(sc, 1, "mujoco"))
+    assert residual < 1e-12
+    assert np.abs(heavy.difference(heavy(s), s)).max() < 1e-12
+    half, _ = fq.fixed_point(smap(256.0))
+    i_x, i_big_x = heavy.names.index("x_rel"), heavy.names.index("X")
+    # (the deck's mid-stance displacement and the body's offset grow with the crowd)
+    assert abs(s[i_big_x]) > abs(half[i_big_x]) > 0.0
+    assert s[i_x] < half[i_x] < 0.0
+    mult = np.linalg.eigvals(heavy.jacobian(s))
+    assert np.abs(mult).max() > 1.0

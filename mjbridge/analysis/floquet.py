@@ -254,10 +254,13 @@ def _locked_guess(smap: SectionMap, settle_maps: int, tol: float) -> np.ndarray:
     )
 
 
-def fixed_point(smap: SectionMap, tol: float = 1e-11,
-                max_newton: int = 8) -> tuple[np.ndarray, float]:
-    """Fixed point of the map by Newton iteration; returns ``(s*, residual)``."""
-    if smap.surface.periodic:
+def fixed_point(smap: SectionMap, tol: float = 1e-11, max_newton: int = 8,
+                start: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """Fixed point of the map by Newton iteration from ``start`` (default: the nominal gait,
+    or the entrained state on a periodic surface); returns ``(s*, residual)``."""
+    if start is not None:
+        s = np.asarray(start, dtype=float).copy()
+    elif smap.surface.periodic:
         s = _locked_guess(smap, settle_maps=400, tol=1e-6)
     else:
         s = smap.nominal()
@@ -270,9 +273,37 @@ def fixed_point(smap: SectionMap, tol: float = 1e-11,
             ds = np.linalg.solve(jac - np.eye(s.size), -res)
         except np.linalg.LinAlgError:
             break
-        s = s + ds
-        res = smap.difference(smap(s), s)
+        s, res = _damped_step(smap, s, ds)
     return s, float(np.abs(res).max())
+
+
+# Newton's step is halved at most this many times while the map cannot be taken from it.
+DAMPED_HALVINGS = 6
+
+
+def _damped_step(smap: SectionMap, s: np.ndarray, ds: np.ndarray):
+    """``s + lam ds`` and its residual, for the largest ``lam = 2^-k`` (k <= DAMPED_HALVINGS)
+    from which the map can be taken.
+
+    From a start far from the fixed point (the nominal gait on a rigid deck, where a heavy
+    crowd in step holds the deck far from rest) a full Newton step can land on a section state
+    the biped cannot be put in or walk from (a body model's stance hip beyond its leg's reach,
+    a fall within the step); the step is then shortened along the same direction. The full
+    step is tried first, so a search that never meets such a state is unchanged.
+
+    Raises:
+        MjbridgeError: the map's own error where even the shortest step fails.
+    """
+    lam = 1.0
+    for k in range(DAMPED_HALVINGS + 1):
+        trial = s + lam * ds
+        try:
+            return trial, smap.difference(smap(trial), trial)
+        except MjbridgeError:
+            if k == DAMPED_HALVINGS:
+                raise
+        lam *= 0.5
+    raise AssertionError("unreachable")
 
 
 def floquet(scenario: Scenario, map: str | None = None, engine: str | None = None,
@@ -301,9 +332,60 @@ def floquet(scenario: Scenario, map: str | None = None, engine: str | None = Non
     if periodic and map == "step":
         raise MjbridgeError(f"on a {kind} the locked orbit repeats every stride (two steps, "
                             f"one {kind} period): use the stride map")
-    smap = SectionMap(scenario, crossings=1 if map == "step" else 2, engine=engine)
-    s, residual = fixed_point(smap)
+    crossings = 1 if map == "step" else 2
+    smap = SectionMap(scenario, crossings=crossings, engine=engine)
+    s, residual = _crowd_fixed_point(smap, lambda sc: SectionMap(sc, crossings, engine))
     jac = smap.jacobian(s, eps)
     mult = np.linalg.eigvals(jac)
     mult = mult[np.argsort(-np.abs(mult), kind="stable")]
     return FloquetResult(mult, s, smap.names, jac, residual, map, kind, smap.engine)
+
+
+# A fixed point is taken as found when the map returns it to within this [state units]; the
+# Newton search's own target is 1e-11, and a converged search ends at 1e-15-1e-13.
+FOUND = 1e-9
+# Steps of the continuation in the crowd size from half the crowd to the whole (below).
+CONTINUATION_STEPS = 4
+
+
+def _crowd_fixed_point(smap: SectionMap, make_map) -> tuple[np.ndarray, float]:
+    """The fixed point of ``smap``, continued in the crowd size where Newton from the nominal
+    gait does not find it.
+
+    On a coupled deck the nominal start has the deck at rest, while a heavy crowd in step holds
+    it well away (the pelvis body at N = 512: mid-stance ``x_rel`` -0.34 against the rigid
+    gait's -0.08). Newton from there can stall or leave the states the biped can walk from.
+    The orbit is then followed from half the crowd (found the same way) to the whole in
+    :data:`CONTINUATION_STEPS` equal steps, each Newton search starting at the previous orbit.
+
+    Raises:
+        MjbridgeError: the orbit is found neither way (the nominal start's own error, or the
+            continuation step at which the orbit was lost).
+    """
+    try:
+        s, residual = fixed_point(smap)
+        failure = None if residual <= FOUND else (
+            f"no periodic orbit found: Newton's search from the nominal gait stopped at a "
+            f"residual of {residual:.2g}")
+    except MjbridgeError as exc:
+        failure = str(exc)
+    if failure is None:
+        return s, residual
+    n = float(smap.scenario.crowd.pedestrians)
+    if not smap.surface.coupled or n < 2.0:
+        raise MjbridgeError(failure)
+    half = smap.scenario.with_updates({"crowd.pedestrians": 0.5 * n})
+    s, residual = _crowd_fixed_point(make_map(half), make_map)
+    for k in range(1, CONTINUATION_STEPS + 1):
+        nk = 0.5 * n * (1.0 + k / CONTINUATION_STEPS)
+        step = smap if k == CONTINUATION_STEPS else make_map(
+            smap.scenario.with_updates({"crowd.pedestrians": nk}))
+        try:
+            s, residual = fixed_point(step, start=s)
+        except MjbridgeError as exc:
+            raise MjbridgeError(f"{failure}; continued from N = {0.5 * n:g}, the orbit is "
+                                f"lost at N = {nk:g}: {exc}") from None
+        if residual > FOUND:
+            raise MjbridgeError(f"{failure}; continued from N = {0.5 * n:g}, the orbit is "
+                                f"lost at N = {nk:g} (residual {residual:.2g})")
+    return s, residual
