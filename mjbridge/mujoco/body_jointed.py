@@ -372,7 +372,7 @@ def swing_inertia(m: mujoco.MjModel, jid: np.ndarray, qadr: np.ndarray,
     lateral momentum balance by ~1e-5 m_h sqrt(g l0) per step (RK4's error on the body's
     momentum, which is not linear in MuJoCo's coordinates). With the whole block every mode of
     the leg, the pelvis held, is at -SWING_OMEGA at this pose (measured -11 to -24 along the
-    gait; -71 to -85 with the pelvis free, which the stance leg does not leave it).
+    gait; -71 to -85 with the pelvis entirely free, where the stance leg does not leave it).
     """
     d = mujoco.MjData(m)
     d.qpos[:] = m.qpos0
