@@ -15,3 +15,8 @@ class GaitError(MjbridgeError):
 
 class ResultError(MjbridgeError):
     """A result file is missing, malformed or lacks what was asked of it."""
+
+
+class NoOrbit(MjbridgeError):
+    """A section map has no periodic orbit where one was searched for (the message says where
+    the search stopped): an outcome of a stability search, not a malformed request."""

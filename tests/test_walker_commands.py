@@ -316,3 +316,28 @@ def test_critical_per_mode_refuses_spans_without_published_numbers(capsys):
     _refused(capsys, ["critical", "--span", "millennium-north", "--method", "floquet"],
              "--method damping")
     _refused(capsys, ["critical", "--crowd", "midspan", "--method", "floquet"], "--span")
+
+
+def test_floquet_search_counts_the_end_of_the_walking_orbit_as_its_onset(monkeypatch):
+    """A crowd whose in-step orbit is stable (|mu| 0.9) up to n = 300 and has none from 301
+    on: the search's N_crit is 301, ``ends`` says the orbit ended, and each n searched past the
+    end keeps the reason; an orbit that loses stability at 200 first gives 200, ``unstable``."""
+    from mjbridge.errors import NoOrbit
+
+    def fake(end, unstable_from):
+        def max_multiplier(model, scenario, deck, n, phases):
+            if n > end:
+                raise NoOrbit(f"no orbit at {n}")
+            return 1.1 if n >= unstable_from else 0.9
+        return max_multiplier
+
+    model, sc, deck = walkers.get("biped"), Scenario(), cr.millennium_deck()
+    monkeypatch.setattr(cr, "max_multiplier", fake(300, math.inf))
+    c = cr.by_floquet(model, sc, deck, "in-step")
+    assert c.n_crit == 301.0 and c.details["ends"] == "no orbit"
+    assert c.details["stable_below"] == 300
+    assert set(c.details["no_orbit"]) == {"301", "302", "304", "320", "384", "512"}
+    assert c.details["max_abs"]["512"] is None and c.details["max_abs"]["300"] == 0.9
+    monkeypatch.setattr(cr, "max_multiplier", fake(300, 200))
+    c = cr.by_floquet(model, sc, deck, "in-step")
+    assert c.n_crit == 200.0 and c.details["ends"] == "unstable" and "no_orbit" not in c.details

@@ -18,7 +18,10 @@ Three methods, each through the walker-model interface only (:mod:`mjbridge.walk
     deck (``multipliers(scenario, bridge, n, phases)``) have a modulus above ``1 + UNIT_TOL``:
     doubling from n = 1 until unstable, then bisection to one walker (error 1: the threshold lies
     in ``(n_crit - 1, n_crit]``). It assumes the smallest crossing lies in the last doubling
-    bracket (multipliers that go unstable and stable again below it are not seen).
+    bracket (multipliers that go unstable and stable again below it are not seen). Where the
+    walking orbit itself ends (no periodic orbit is found at n, even continued in the crowd
+    size: a fold, or the orbit meeting a fall), n counts as unstable too: the in-step crowd
+    walks stably below it and not at it; ``details["ends"]`` says which of the two it was.
 ``simulation``
     The smallest N whose coupled run grows, by bracketing and bisection on N. Growth: first the
     walkers alone, on the deck from rest: their own forcing (step forces, finite-crowd
@@ -53,7 +56,7 @@ import numpy as np
 from mjbridge import units
 from mjbridge.analysis.damping import damping, multipliers
 from mjbridge.engines import simulate
-from mjbridge.errors import ScenarioError
+from mjbridge.errors import NoOrbit, ScenarioError
 from mjbridge.params import BridgeParams, Scenario, SurfaceParams
 from mjbridge.walkers import WalkerModel
 
@@ -227,19 +230,26 @@ def by_floquet(model: WalkerModel, scenario: Scenario, deck: BridgeParams,
         raise ScenarioError(f"walker model {model.name!r} has no Floquet map; use --method "
                             "damping or simulation")
     seen: dict[int, float] = {}
+    lost: dict[int, str] = {}
 
     def unstable(n: int) -> bool:
         if n not in seen:
-            seen[n] = max_multiplier(model, scenario, deck, n, phases)
-        return seen[n] > 1.0 + UNIT_TOL
+            try:
+                seen[n] = max_multiplier(model, scenario, deck, n, phases)
+            except NoOrbit as exc:  # the walking orbit has ended: its stability with it
+                seen[n], lost[n] = math.nan, str(exc)
+        return n in lost or seen[n] > 1.0 + UNIT_TOL
+
+    def found():
+        return {"max_abs": {str(k): _finite(v) for k, v in sorted(seen.items())},
+                **({"no_orbit": {str(k): v for k, v in sorted(lost.items())}} if lost else {})}
 
     lo, hi = 0, 1
     while not unstable(hi):
         lo, hi = hi, 2 * hi
         if hi > MAX_WALKERS:
             return Critical(None, None, "floquet", model.name, deck, phases,
-                            {"max_abs": {str(k): v for k, v in sorted(seen.items())},
-                             "searched_to": lo})
+                            {**found(), "searched_to": lo})
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if unstable(mid):
@@ -247,8 +257,8 @@ def by_floquet(model: WalkerModel, scenario: Scenario, deck: BridgeParams,
         else:
             lo = mid
     return Critical(float(hi), 1.0, "floquet", model.name, deck, phases,
-                    {"max_abs": {str(k): v for k, v in sorted(seen.items())},
-                     "stable_below": lo, "unit_tolerance": UNIT_TOL})
+                    {**found(), "stable_below": lo, "unit_tolerance": UNIT_TOL,
+                     "ends": "no orbit" if hi in lost else "unstable"})
 
 
 # --------------------------------------------------------------------------- simulation

@@ -47,7 +47,7 @@ from mjbridge import core, surfaces
 from mjbridge.core import CrowdModel, CrowdState
 from mjbridge.crowd import build_model
 from mjbridge.engines import get_engine
-from mjbridge.errors import MjbridgeError
+from mjbridge.errors import MjbridgeError, NoOrbit
 from mjbridge.params import CrowdParams, Scenario
 
 MAPS = ("step", "stride")
@@ -344,8 +344,11 @@ def floquet(scenario: Scenario, map: str | None = None, engine: str | None = Non
 # A fixed point is taken as found when the map returns it to within this [state units]; the
 # Newton search's own target is 1e-11, and a converged search ends at 1e-15-1e-13.
 FOUND = 1e-9
-# Steps of the continuation in the crowd size from half the crowd to the whole (below).
-CONTINUATION_STEPS = 4
+# The continuation in the crowd size (below): its first step [fraction of the crowd], the
+# smallest step it halves to [walkers] and the Newton iterations of a step.
+CONTINUATION_STEP = 0.125
+CONTINUATION_RESOLUTION = 1.0
+CONTINUATION_NEWTON = 5
 
 
 def _crowd_fixed_point(smap: SectionMap, make_map) -> tuple[np.ndarray, float]:
@@ -355,12 +358,13 @@ def _crowd_fixed_point(smap: SectionMap, make_map) -> tuple[np.ndarray, float]:
     On a coupled deck the nominal start has the deck at rest, while a heavy crowd in step holds
     it well away (the pelvis body at N = 512: mid-stance ``x_rel`` -0.34 against the rigid
     gait's -0.08). Newton from there can stall or leave the states the biped can walk from.
-    The orbit is then followed from half the crowd (found the same way) to the whole in
-    :data:`CONTINUATION_STEPS` equal steps, each Newton search starting at the previous orbit.
+    The orbit is then followed from half the crowd (found the same way) to the whole, each
+    Newton search starting at the previous orbit, in steps of ``CONTINUATION_STEP`` of the crowd
+    halved where a step loses the orbit, down to ``CONTINUATION_RESOLUTION`` walkers.
 
     Raises:
-        MjbridgeError: the orbit is found neither way (the nominal start's own error, or the
-            continuation step at which the orbit was lost).
+        NoOrbit: the orbit is found neither way: the nominal start's failure, and where the
+            continuation lost the orbit (between two crowd sizes one resolution apart).
     """
     try:
         s, residual = fixed_point(smap)
@@ -373,19 +377,26 @@ def _crowd_fixed_point(smap: SectionMap, make_map) -> tuple[np.ndarray, float]:
         return s, residual
     n = float(smap.scenario.crowd.pedestrians)
     if not smap.surface.coupled or n < 2.0:
-        raise MjbridgeError(failure)
-    half = smap.scenario.with_updates({"crowd.pedestrians": 0.5 * n})
-    s, residual = _crowd_fixed_point(make_map(half), make_map)
-    for k in range(1, CONTINUATION_STEPS + 1):
-        nk = 0.5 * n * (1.0 + k / CONTINUATION_STEPS)
-        step = smap if k == CONTINUATION_STEPS else make_map(
-            smap.scenario.with_updates({"crowd.pedestrians": nk}))
+        raise NoOrbit(failure)
+
+    def at(nk):
+        return smap.scenario.with_updates({"crowd.pedestrians": nk})
+
+    s, residual = _crowd_fixed_point(make_map(at(0.5 * n)), make_map)
+    done, step = 0.5 * n, CONTINUATION_STEP * n
+    while done < n:
+        nk = min(n, done + step)
         try:
-            s, residual = fixed_point(step, start=s)
+            trial, res = fixed_point(smap if nk == n else make_map(at(nk)),
+                                     max_newton=CONTINUATION_NEWTON, start=s)
+            why = "" if res <= FOUND else f"Newton stopped at a residual of {res:.2g}"
         except MjbridgeError as exc:
-            raise MjbridgeError(f"{failure}; continued from N = {0.5 * n:g}, the orbit is "
-                                f"lost at N = {nk:g}: {exc}") from None
-        if residual > FOUND:
-            raise MjbridgeError(f"{failure}; continued from N = {0.5 * n:g}, the orbit is "
-                                f"lost at N = {nk:g} (residual {residual:.2g})")
+            why = str(exc)
+        if not why:
+            s, residual, done = trial, res, nk
+            continue
+        if step <= CONTINUATION_RESOLUTION:
+            raise NoOrbit(f"{failure}; continued from N = {0.5 * n:g}, the orbit is lost "
+                          f"between N = {done:g} and {nk:g}: {why}")
+        step = max(0.5 * step, CONTINUATION_RESOLUTION)
     return s, residual
