@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 
 import mujoco
+import numba
 import numpy as np
 
 from mjbridge import core
@@ -69,6 +70,138 @@ def leg_angles(u: np.ndarray) -> tuple[float, float]:
     The link's axis is ``R_y(roll) R_x(pitch) (0, 0, -1) = (-sin r cos p, sin p, -cos r cos p)``.
     """
     return math.atan2(-u[0], -u[2]), math.asin(max(-1.0, min(1.0, u[1])))
+
+
+@numba.njit(cache=True)
+def _max(a, b):
+    """Python's ``max(a, b)`` (``a`` unless ``b`` is larger), so that a zero keeps its sign."""
+    return b if b > a else a
+
+
+@numba.njit(cache=True)
+def _min(a, b):
+    """Python's ``min(a, b)`` (``a`` unless ``b`` is smaller)."""
+    return b if b < a else a
+
+
+@numba.njit(cache=True)
+def swing_target(hip0, hip1, hip2, xs, t, lift, foot, plan, armed, t_plan, step, out):
+    """Prescribed roll, pitch [rad] and extension [l0] of one biped's swing leg into ``out``.
+
+    Args:
+        hip0, hip1, hip2: its hip position [l0].
+        xs: the surface's lateral position under its stance foot [l0].
+        t: time [time units] (the planned foot is blended in over ``REPLAN_BLEND``).
+        lift, foot, plan: (2,) the foot it lifted off, its stance foot and its planned next
+            foot (surface frame [l0]); armed: whether it has planned; t_plan: when.
+        step: its nominal step length [l0].
+        out: (3,) written.
+    """
+    b = 0.0
+    if armed != 0:  # the plan's weight: a smoothstep over REPLAN_BLEND after planning
+        s = _min(_max((t - t_plan) / REPLAN_BLEND, 0.0), 1.0)
+        b = s * s * (3.0 - 2.0 * s)
+    nx = foot[0] + 0.0  # the nominal next foot
+    ny = foot[1] + step
+    if b > 0.0:
+        nx = nx + b * (plan[0] - nx)
+        ny = ny + b * (plan[1] - ny)
+    lx = lift[0] + xs
+    nx = nx + xs
+    d0, d1, d2 = hip0 - nx, hip1 - ny, hip2 - 0.0
+    g = d0 * d0 + d1 * d1 + d2 * d2 - 1.0
+    sigma = _min(_max(1.0 - g / (2.0 * step * step), 0.0), 1.0)
+    smooth = sigma * sigma * (3.0 - 2.0 * sigma)
+    v0 = lx + smooth * (nx - lx) - hip0
+    v1 = lift[1] + smooth * (ny - lift[1]) - hip1
+    v2 = 0.0 + smooth * (0.0 - 0.0) - hip2
+    dist = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    length = dist * (1.0 - 4.0 * CLEARANCE * smooth * (1.0 - smooth))
+    u0, u1, u2 = v0 / dist, v1 / dist, v2 / dist
+    out[0] = math.atan2(-u0, -u2)  # leg_angles
+    out[1] = math.asin(_max(-1.0, _min(1.0, u1)))
+    out[2] = length - 1.0
+
+
+@numba.njit(cache=True)
+def _deck(j, qpos, qvel, surf_qpos, surf_dof, coef, mode_qpos, mode_dof):
+    """The surface's lateral position and velocity under biped j's stance foot (as
+    :func:`mjbridge.mujoco.bodies.deck_under_foot`): the surface joint's (none: 0, 0) or, on a
+    span (``mode_qpos`` not empty), ``sum_k coef[j, k] (q_k, qdot_k)``."""
+    if mode_qpos.shape[0] > 0:
+        x = 0.0
+        xd = 0.0
+        for k in range(mode_qpos.shape[0]):
+            x += coef[j, k] * qpos[mode_qpos[k]]
+        for k in range(mode_qpos.shape[0]):
+            xd += coef[j, k] * qvel[mode_dof[k]]
+        return x, xd
+    if surf_qpos < 0:
+        return 0.0, 0.0
+    return qpos[surf_qpos], qvel[surf_dof]
+
+
+@numba.njit(cache=True)
+def swing_motion(j, time, qpos, qvel, site_xpos, hip_site, root_dof, surf_qpos, surf_dof, coef,
+                 mode_qpos, mode_dof, lift, foot, plan, armed, t_plan, gait, q, rate):
+    """Biped j's prescribed swing-leg joint positions ``q`` (3,) and their rates ``rate`` (3,)
+    now (central differences over ``RATE_DELTA`` along the hip's and the surface's motion).
+
+    Args:
+        j: biped; time: MjData's time.
+        qpos, qvel, site_xpos: MjData arrays (kinematics computed).
+        hip_site: (P,) hip sites; root_dof: (P, 3) the roots' slide dofs.
+        surf_qpos, surf_dof, coef, mode_qpos, mode_dof: the surface (see :func:`_deck`).
+        lift, foot: (P, 2); plan: (P, >= 2); armed, t_plan: (P,); gait: the nominal gait table.
+    """
+    xs, xsd = _deck(j, qpos, qvel, surf_qpos, surf_dof, coef, mode_qpos, mode_dof)
+    h = site_xpos[hip_site[j]]
+    v0, v1, v2 = qvel[root_dof[j, 0]], qvel[root_dof[j, 1]], qvel[root_dof[j, 2]]
+    e = RATE_DELTA
+    step = gait[j, core.G_STEP]
+    qp = np.empty(3)
+    qm = np.empty(3)
+    swing_target(h[0], h[1], h[2], xs, time, lift[j], foot[j], plan[j], armed[j], t_plan[j],
+                 step, q)
+    swing_target(h[0] + e * v0, h[1] + e * v1, h[2] + e * v2,
+                 xs + e * xsd, time + e, lift[j], foot[j], plan[j], armed[j], t_plan[j], step,
+                 qp)
+    swing_target(h[0] - e * v0, h[1] - e * v1, h[2] - e * v2,
+                 xs - e * xsd, time - e, lift[j], foot[j], plan[j], armed[j], t_plan[j], step,
+                 qm)
+    for i in range(3):
+        rate[i] = (qp[i] - qm[i]) / (2.0 * RATE_DELTA)
+
+
+@numba.njit(cache=True)
+def swing_controls(time, h, qpos, qvel, site_xpos, hip_site, root_dof, surf_qpos, surf_dof,
+                   coef, mode_qpos, mode_dof, lift, foot, plan, armed, t_plan, was_armed, gait,
+                   stance, act_pos, act_vel, ctrl):
+    """Every biped's swing-servo controls for the step of length ``h`` from ``time`` into
+    ``ctrl``: position targets half a step ahead and rates (:func:`swing_motion`); a plan first
+    seen now has its time recorded in ``t_plan`` (``was_armed`` is updated).
+
+    Args:
+        stance: (P,) stance leg; act_pos, act_vel: (P, 2, 3) the servos' actuators; the rest as
+            :func:`swing_motion`.
+    """
+    q = np.empty(3)
+    rate = np.empty(3)
+    half = 0.5 * h
+    for j in range(stance.shape[0]):
+        if armed[j] != 0 and not was_armed[j]:
+            t_plan[j] = time
+        was_armed[j] = armed[j] != 0
+        w = 1 - stance[j]
+        swing_motion(j, time, qpos, qvel, site_xpos, hip_site, root_dof, surf_qpos, surf_dof,
+                     coef, mode_qpos, mode_dof, lift, foot, plan, armed, t_plan, gait, q, rate)
+        for i in range(3):
+            ctrl[act_pos[j, w, i]] = q[i] + half * rate[i]
+            ctrl[act_vel[j, w, i]] = rate[i]
+
+
+_NO_COEF = np.zeros((0, 0))  # the swing kernels' span arguments off a span
+_NO_MODES = np.zeros(0, dtype=np.int64)
 
 
 def _deck_body(m: mujoco.MjModel) -> int:
@@ -173,16 +306,17 @@ class LegsRuntime(BodyRuntime):
         cr = self.crowd
         return cr.foot[j] + (0.0, float(cr.gait[j, core.G_STEP]))
 
-    def _blend(self, j: int, t: float) -> float:
-        """Weight of the planned foot in the swing target, 0 before planning, rising as a
-        smoothstep over ``REPLAN_BLEND`` time units after it (target and rate continuous)."""
-        if not self.crowd.armed[j]:
-            return 0.0
-        s = min(max((t - self.t_plan[j]) / REPLAN_BLEND, 0.0), 1.0)
-        return s * s * (3.0 - 2.0 * s)
+    def _surface_args(self) -> tuple:
+        """The surface's arguments of the swing kernels (:func:`_deck`)."""
+        cr = self.crowd
+        s = cr.cmj.surface
+        if cr.deck is None:
+            return s.qpos, s.dof, _NO_COEF, _NO_MODES, _NO_MODES
+        return s.qpos, s.dof, cr.deck.coef, cr.deck.mode_qpos, cr.deck.mode_dof
 
     def swing_target(self, j: int, hip: np.ndarray, xs: float, t: float) -> np.ndarray:
-        """(3,) prescribed roll, pitch [rad] and extension [l0] of biped ``j``'s swing leg.
+        """(3,) prescribed roll, pitch [rad] and extension [l0] of biped ``j``'s swing leg
+        (:func:`swing_target`).
 
         Args:
             j: biped.
@@ -191,22 +325,11 @@ class LegsRuntime(BodyRuntime):
             t: time [time units] (the planned foot is blended in over ``REPLAN_BLEND``).
         """
         cr = self.crowd
-        d_step = float(cr.gait[j, core.G_STEP])
-        b = self._blend(j, t)
-        nxt = self._nominal_foot(j)
-        if b > 0.0:
-            nxt = nxt + b * (cr.plan[j, :2] - nxt)
-        lift = np.array([self.lift_foot[j, 0] + xs, self.lift_foot[j, 1], 0.0])
-        nxt = np.array([nxt[0] + xs, nxt[1], 0.0])
-        g = float(np.dot(hip - nxt, hip - nxt)) - 1.0
-        sigma = min(max(1.0 - g / (2.0 * d_step * d_step), 0.0), 1.0)
-        smooth = sigma * sigma * (3.0 - 2.0 * sigma)
-        toe = lift + smooth * (nxt - lift)
-        v = toe - hip
-        dist = float(np.linalg.norm(v))
-        length = dist * (1.0 - 4.0 * CLEARANCE * smooth * (1.0 - smooth))
-        roll, pitch = leg_angles(v / dist)
-        return np.array([roll, pitch, length - 1.0])
+        out = np.empty(3)
+        swing_target(float(hip[0]), float(hip[1]), float(hip[2]), float(xs), float(t),
+                     self.lift_foot[j], cr.foot[j], cr.plan[j], int(cr.armed[j]),
+                     float(self.t_plan[j]), float(cr.gait[j, core.G_STEP]), out)
+        return out
 
     def place_on(self, j: int, k: int, point: np.ndarray) -> float:
         """Put leg ``k``'s toe exactly on ``point`` (3,) by its joints; returns the move [l0]."""
@@ -294,26 +417,24 @@ class LegsRuntime(BodyRuntime):
         mujoco.mj_forward(m, d)
 
     def swing_motion(self, j: int) -> tuple[np.ndarray, np.ndarray]:
-        """(3,) prescribed swing-leg joint positions and (3,) their rates now."""
-        xs, xsd = self._surface(j)
-        hip, hipv = self._hip(j)
-        t, e = float(self.crowd.d.time), RATE_DELTA
-        q = self.swing_target(j, hip, xs, t)
-        qp = self.swing_target(j, hip + e * hipv, xs + e * xsd, t + e)
-        qm = self.swing_target(j, hip - e * hipv, xs - e * xsd, t - e)
-        return q, (qp - qm) / (2.0 * RATE_DELTA)
-
-    def before_step(self) -> None:
+        """(3,) prescribed swing-leg joint positions and (3,) their rates now
+        (:func:`swing_motion`)."""
         cr = self.crowd
         d = cr.d
-        for j in range(cr.p):
-            if cr.armed[j] and not self.was_armed[j]:
-                self.t_plan[j] = d.time
-            self.was_armed[j] = bool(cr.armed[j])
-            w = 1 - self.stance[j]
-            q, rate = self.swing_motion(j)
-            d.ctrl[self.act_pos[j, w]] = q + 0.5 * cr.h * rate
-            d.ctrl[self.act_vel[j, w]] = rate
+        q, rate = np.empty(3), np.empty(3)
+        swing_motion(j, float(d.time), d.qpos, d.qvel, d.site_xpos, cr.cmj.hip_site,
+                     cr.cmj.root_dof, *self._surface_args(), self.lift_foot, cr.foot, cr.plan,
+                     cr.armed, self.t_plan, cr.gait, q, rate)
+        return q, rate
+
+    def before_step(self) -> None:
+        """Every swing servo's controls for the coming step (:func:`swing_controls`)."""
+        cr = self.crowd
+        d = cr.d
+        swing_controls(float(d.time), float(cr.h), d.qpos, d.qvel, d.site_xpos, cr.cmj.hip_site,
+                       cr.cmj.root_dof, *self._surface_args(), self.lift_foot, cr.foot, cr.plan,
+                       cr.armed, self.t_plan, self.was_armed, cr.gait, self.stance, self.act_pos,
+                       self.act_vel, d.ctrl)
 
     def heel_strike(self, group: list[int]) -> None:
         cr = self.crowd

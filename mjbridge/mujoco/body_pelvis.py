@@ -142,6 +142,39 @@ def trunk_servo(qpos, qvel, xmat, xipos, site_xpos, quat_adr, omega_adr, trunk, 
             xfrc[surface, 2] -= f2
 
 
+@numba.njit(cache=True)
+def trunk_angle(qpos, a):
+    """The angle [rad] from upright of the unit quaternion ``qpos[a:a + 4]``: the norm of its
+    rotation vector as :func:`rotation_vector` gives it (MuJoCo's ``mju_quat2Vel``: the axis
+    normalised, the angle ``2 atan2(|v|, w)`` wrapped to at most pi), the same arithmetic in
+    the same order."""
+    w, x, y, z = qpos[a], qpos[a + 1], qpos[a + 2], qpos[a + 3]
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm < 1e-15:  # mju_normalize3's mjMINVAL: the axis (1, 0, 0)
+        x, y, z = 1.0, 0.0, 0.0
+    else:
+        inv = 1.0 / norm
+        x, y, z = x * inv, y * inv, z * inv
+    speed = 2.0 * math.atan2(norm, w)
+    if speed > math.pi:
+        speed -= 2.0 * math.pi
+    r0, r1, r2 = x * speed, y * speed, z * speed
+    return math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+
+
+@numba.njit(cache=True)
+def trunk_stats(qpos, quat_adr, angle_max, sq, n):
+    """Every biped's trunk angle (:func:`trunk_angle`) added to the running statistics: returns
+    the largest angle, the sum of squared angles and their count."""
+    for j in range(quat_adr.shape[0]):
+        angle = trunk_angle(qpos, quat_adr[j])
+        if angle > angle_max:
+            angle_max = angle
+        sq += angle * angle
+        n += 1
+    return angle_max, sq, n
+
+
 # MjData id -> weak reference to the PelvisRuntime whose servo forces it gets.
 _SERVOS: dict[int, weakref.ref] = {}
 
@@ -216,6 +249,12 @@ class PelvisRuntime(BodyRuntime):
         self._n = 0
         for j in range(p):
             self._place_hips(j)
+        # the servo kernel's arguments, bound once: MjData's arrays are views whose addresses
+        # are fixed for its lifetime, and the runtime's are written in place
+        d, c = crowd.d, crowd.cmj
+        self._servo_args = (d.qpos, d.qvel, d.xmat, d.xipos, d.site_xpos, self.quat_adr,
+                            self.omega_adr, self.trunk, c.hip_site, c.foot_site, self.kp,
+                            self.kd, self.surface, d.xfrc_applied, self.reaction)
 
     def _place_hips(self, j: int) -> None:
         m, c = self.crowd.m, self.crowd.cmj
@@ -284,23 +323,18 @@ class PelvisRuntime(BodyRuntime):
         return _servo_active(self)
 
     def before_step(self) -> None:
-        """Trunk angle statistics (the servo's forces are set at every evaluation of the
-        dynamics by :meth:`servo_forces`)."""
-        for j in range(self.crowd.p):
-            angle = float(np.linalg.norm(rotation_vector(self._quat(j))))
-            self.angle_max = max(self.angle_max, angle)
-            self._sq += angle * angle
-            self._n += 1
+        """Trunk angle statistics, every biped's in one call (:func:`trunk_stats`; the servo's
+        forces are set at every evaluation of the dynamics by :meth:`servo_forces`)."""
+        self.angle_max, self._sq, self._n = trunk_stats(
+            self.crowd.d.qpos, self.quat_adr, self.angle_max, self._sq, self._n)
 
     def servo_forces(self) -> None:
         """The trunk servo's torque and its ground reaction into ``xfrc_applied`` at the current
         positions and velocities (MuJoCo's kinematics computed; :func:`trunk_servo`)."""
-        d, c = self.crowd.d, self.crowd.cmj
-        trunk_servo(d.qpos, d.qvel, d.xmat, d.xipos, d.site_xpos, self.quat_adr, self.omega_adr,
-                    self.trunk, c.hip_site, c.foot_site, self.kp, self.kd, self.surface,
-                    d.xfrc_applied, self.reaction)
+        trunk_servo(*self._servo_args)
         deck = self.crowd.deck
         if deck is not None:
+            d = self.crowd.d
             # a lateral force at span position u does virtual work phi_k(u) on mode k: the
             # deck under the foot takes it directly (a foot body of its own, nearly massless,
             # would pass it on through its leg and tie constraints instead)
