@@ -192,26 +192,45 @@ def test_a_group_at_midspan_of_a_one_mode_span_walks_as_on_the_bridge(body, requ
         np.testing.assert_allclose(a.joint_pos, b.joint_pos, rtol=0, atol=1e-7)
 
 
-def test_a_jointed_walker_carried_across_a_rebuild_goes_on_as_without_it():
+# Walker 0's departure across the rebuild until walker 1's first heel strike: the state is
+# carried whole, its leg bias rebuilt to rounding (Crowd.keep, leg_mid): measured 1.8e-13 (legs),
+# 2.2e-16 (pelvis), 2.1e-13 (jointed) [l0, sqrt(g l0)]; the bias reset as for a new walker gave
+# 2.4e-7 (legs), 7.0e-8 (pelvis) and 1.3e-7 (jointed). Three orders from either.
+CARRIED_EXACT = 1e-10
+# After it: every heel strike projects every active leg and pin of the crowd (the all-legs
+# projection), so walker 1's zero walker 0's constraint drift rates, which the run without it
+# keeps: measured up to 1.5e-4 sqrt(g l0) in the legs' vertical velocity (its soft pin), decaying
+# with the pin's time constant; in positions 1.8e-6 l0 (legs), 1.3e-8 (pelvis), 1.7e-8
+# (jointed), and in the footsteps 3.5e-6 (legs) at most.
+CARRIED_AFTER = 1e-5
+
+
+@pytest.mark.parametrize("body", ["legs", "pelvis", "jointed"])
+def test_a_walker_carried_across_a_rebuild_goes_on_as_without_it(body):
     """On rigid ground walkers do not interact, so a walker on the deck when another arrives
     (the crowd rebuilt around it, :meth:`mjbridge.mujoco.engine.Crowd.keep` / ``resume``) must
     walk on as in the same run without that arrival (its arrival after the end; the same
-    draws). The rebuild must carry the jointed runtime's own state (stance side, pins, hip
-    sites, lift-off foot, nominal foothold, plan time): reset to a fresh right stance, the
-    walker fell at the arrival (t = 2.0, leg force negative). Carried, its centre of mass
-    departs from the run without the rebuild by 3.6e-6 l0 at most over the next 2 time units
-    (measured: the rebuild is not bit-for-bit; a wrong stance leg departs by O(0.1 l0) within
-    a step); bound 1e-5 l0, and it steps after the rebuild at the same times and places."""
+    draws). The rebuild must carry the runtime's own state (the jointed body's stance side,
+    pins, hip sites, lift-off foot, nominal foothold and plan time: reset to a fresh right
+    stance, the walker fell at the arrival, t = 2.0, leg force negative) and the bias its leg
+    equality was set with: until the newcomer's first heel strike the carried walker is the
+    one without it to rounding (``CARRIED_EXACT``); from then on the newcomer's heel strikes
+    project the carried walker's constraint rates too (``CARRIED_AFTER``), and it steps after
+    the rebuild at the same times and places."""
     base = Scenario(
         surface=SurfaceParams(kind="ground"),
         crowd=CrowdParams(pedestrians=2.0),
         walkers=WalkerParams(arrivals=(0.0, 2.0), frequency_sd=0.0, speed_sd=0.0),
-        run=RunParams(duration=4.0, engine="mujoco", body="jointed", sample_interval=0.02))
+        run=RunParams(duration=4.0, engine="mujoco", body=body, sample_interval=0.02))
     alone = base.with_updates({"walkers.arrivals": (0.0, 10.0)})
     r, a = simulate_individual(base), simulate_individual(alone)
     assert not r.falls and not a.falls and r.stats["rebuilds"] == 2
     assert np.isfinite(a.body[:, 0, 0]).all()
-    np.testing.assert_allclose(r.body[:, 0], a.body[:, 0], rtol=0, atol=1e-5)
+    first = r.steps_of(1)[0, 0]  # the newcomer's first heel strike
+    before = r.t < first
+    assert (r.t[before] > 2.3).any()  # a window after the rebuild
+    np.testing.assert_allclose(r.body[before, 0], a.body[before, 0], rtol=0, atol=CARRIED_EXACT)
+    np.testing.assert_allclose(r.body[:, 0, :3], a.body[:, 0, :3], rtol=0, atol=CARRIED_AFTER)
     steps = a.steps_of(0)
     assert (steps[:, 0] > 2.0).any()  # it stepped after the rebuild, on its carried side
-    np.testing.assert_allclose(r.steps_of(0), steps, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(r.steps_of(0), steps, rtol=0, atol=CARRIED_AFTER)

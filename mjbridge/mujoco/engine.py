@@ -324,15 +324,19 @@ class Crowd:
 
     def keep(self, j: int) -> dict:
         """Biped ``j``'s whole state now beyond its :meth:`snapshot` row: its MuJoCo joints
-        (root slides and the body model's joints, positions and rates), its held leg length and
-        its body runtime's own (:meth:`.bodies.BodyRuntime.keep`), for :meth:`resume` after a
-        rebuild (individual walkers), so that a walker carried into a rebuilt crowd goes on
-        from exactly where it was."""
+        (root slides and the body model's joints, positions and rates), its held leg length,
+        the leg bias its leg equality's target was last set with (``leg_mid``, see
+        :func:`.kernels.commit`) and its body runtime's own (:meth:`.bodies.BodyRuntime.keep`),
+        for :meth:`resume` after a rebuild (individual walkers), so that a walker carried into
+        a rebuilt crowd goes on from exactly where it was."""
         d, c, lay = self.d, self.cmj, self.joints
+        # target = held - mid * scale (kernels._targets), so mid to rounding
+        mid = (self.held[j] - self.m.eq_data[self.leg_eq[j], 0]) / self.scan.fp[kn.FP_EQ_SCALE]
         return {"root_qpos": d.qpos[c.root_qpos[j]].copy(),
                 "root_qvel": d.qvel[c.root_dof[j]].copy(),
                 "qpos": d.qpos[lay.qpos[j]].copy(), "qvel": d.qvel[lay.dof[j]].copy(),
-                "held": float(self.held[j]), "runtime": self.body_runtime.keep(j)}
+                "held": float(self.held[j]), "leg_mid": float(mid),
+                "runtime": self.body_runtime.keep(j)}
 
     def resume(self, kept: dict[int, dict]) -> None:
         """After :meth:`load`: bipeds ``kept`` (new index -> :meth:`keep` of the old crowd) go
@@ -351,6 +355,13 @@ class Crowd:
             self.held[j] = k["held"]
         self.body_runtime.before_step()  # controls for the state resumed (as load does)
         self.compensate(fresh=True)
+        # The next step start (Runner._immediate's compensate) extrapolates each leg's bias to
+        # the step's middle from its value now and ``leg_c0``; the fresh crowd's ``leg_c0`` is
+        # the bias now, so a carried walker's leg would get the target of a step after a jump,
+        # not the one it had (a legs walker departed by 2e-7 sqrt(g l0) in a step): its
+        # ``leg_c0`` is set so that the extrapolation gives back that bias, 1.5 c - 0.5 c0 = mid.
+        for j, k in kept.items():
+            self.scan.leg_c0[j] = 3.0 * self.scan.legc[j] - 2.0 * k["leg_mid"]
         mujoco.mj_forward(m, d)
 
     _OWN = ("foot", "armed", "extra_work")
