@@ -48,6 +48,7 @@ SHOOTING_EPS = 1e-6  # finite-difference step of the unknowns
 MAX_NEWTON = 12
 MAX_HALVINGS = 6  # damped Newton: shortest step 1/32 of Newton's
 ACCEPT_TOL = 1e-6  # largest residual accepted as converged
+MAX_BROYDEN = 8  # quasi-Newton iterations of a walker from its neighbour before Newton
 
 # Columns of the sampled orbit (BodyGait.orbit), right-hip stance throughout (the second half
 # of the step, on the next foot, mirrored): time from mid-stance [time units], position and
@@ -198,9 +199,42 @@ def _orbit(body: str, f: float, v: float, h: float, z: np.ndarray) -> tuple[np.n
     return np.array(rows), t_heel
 
 
-@lru_cache(maxsize=4096)  # individual walkers: one gait per walker
-def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
-    """The nominal gait of ``body`` at step frequency ``f``, speed ``v``, timestep ``h``.
+def _residual(body: str, f: float, v: float, h: float):
+    """The shooting equations of ``body`` at ``(f, v, h)``: ``z -> r``, zero on the gait."""
+    period = 1.0 / f
+
+    def residual(z):
+        nxt, t = step_map(body, f, v, h, z)
+        r = nxt - z
+        r[1] = t - period  # (the push-off is an unknown, not a state)
+        return r
+
+    return residual
+
+
+def _damped(residual, x: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``x - step`` and its residual, the step halved (at most ``MAX_HALVINGS`` times) until
+    the biped walks: a full step from a guess far from an unstable open-loop orbit can start a
+    step the biped falls in (no residual).
+
+    Raises:
+        MjbridgeError: the fall's own error if even the shortest step falls.
+    """
+    for _ in range(MAX_HALVINGS):
+        try:
+            return x - step, residual(x - step)
+        except MjbridgeError:
+            step = 0.5 * step
+    return x - step, residual(x - step)
+
+
+def _newton(body: str, f: float, v: float, h: float
+            ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
+    """Damped Newton with a central finite-difference Jacobian from the point-mass gait.
+
+    Returns:
+        ``(x, r, iterations, jacobian)``: the unknowns, their residual, the iterations and
+        the last Jacobian (None if the guess already solved the equations).
 
     Raises:
         MjbridgeError: if Newton does not converge (no periodic open-loop gait nearby).
@@ -211,46 +245,156 @@ def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
     names = tuple(spec.runtime.internal_names) if spec.sways else ()
     x = np.zeros(2 + (2 + len(names) if spec.sways else 0))
     x[0], x[1] = g.midstance_speed, g.push_off
-    period = 1.0 / f
-
-    def residual(z):
-        nxt, t = step_map(body, f, v, h, z)
-        r = nxt - z
-        r[1] = t - period  # (the push-off is an unknown, not a state)
-        return r
-
+    residual = _residual(body, f, v, h)
     r = residual(x)
     it = 0
+    jac = None
     while np.abs(r).max() > SHOOTING_TOL and it < MAX_NEWTON:
         jac = np.zeros((x.size, x.size))
         for i in range(x.size):
             dz = np.zeros(x.size)
             dz[i] = SHOOTING_EPS
             jac[:, i] = (residual(x + dz) - residual(x - dz)) / (2.0 * SHOOTING_EPS)
-        step = np.linalg.solve(jac, r)
-        # Damped Newton: a full step from a guess far from an unstable open-loop orbit can
-        # start a step the biped falls in (no residual); halve it until the biped walks.
-        for _ in range(MAX_HALVINGS):
-            try:
-                r = residual(x - step)
-                break
-            except MjbridgeError:
-                step = 0.5 * step
-        else:
-            r = residual(x - step)  # the fall's own error if even the shortest step falls
-        x = x - step
+        x, r = _damped(residual, x, np.linalg.solve(jac, r))
         it += 1
     if not np.abs(r).max() <= ACCEPT_TOL:
         raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, v = {v:g} "
                             f"(shooting residual {np.abs(r).max():.2e})")
+    return x, r, it, jac
+
+
+def _broyden(body: str, f: float, v: float, h: float, guesses: list[np.ndarray],
+             jac: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, np.ndarray] | None:
+    """Damped quasi-Newton from a neighbouring walker's gait: the first of ``guesses`` the
+    biped walks from, ``jac`` (the neighbour's Jacobian) updated by Broyden's rule after each
+    step, no finite differences.
+
+    Returns:
+        ``(x, r, iterations, jacobian)`` once ``max |r| <= SHOOTING_TOL``, or None where it
+        does not get there (a guess or a step falls, the residual does not fall, or
+        ``MAX_BROYDEN`` iterations pass): the walker is then solved by :func:`_newton`.
+    """
+    residual = _residual(body, f, v, h)
+    for x in guesses:
+        try:
+            r = residual(x)
+            break
+        except MjbridgeError:
+            continue
+    else:
+        return None
+    jac = jac.copy()
+    it = 0
+    while np.abs(r).max() > SHOOTING_TOL:
+        if it == MAX_BROYDEN:
+            return None
+        try:
+            x_new, r_new = _damped(residual, x, np.linalg.solve(jac, r))
+        except (MjbridgeError, np.linalg.LinAlgError):
+            return None
+        if not np.abs(r_new).max() < np.abs(r).max():
+            return None
+        dx, dr = x_new - x, r_new - r
+        jac += np.outer(dr - jac @ dx, dx) / float(dx @ dx)
+        x, r = x_new, r_new
+        it += 1
+    return x, r, it, jac
+
+
+def _gait(body: str, f: float, v: float, h: float, x: np.ndarray, r: np.ndarray,
+          it: int) -> BodyGait:
+    """The :class:`BodyGait` of the solved unknowns ``x`` (residual ``r``, ``it`` iterations)."""
+    spec = bodies.get(body)
+    _, model = _open_loop(body, f, v, h)
+    g = model.gaits[0]
     extra = {}
     if spec.sways:
         orbit, t_heel = _orbit(body, f, v, h, x)
         extra = dict(step_width=spec.step_width, midstance_x=float(x[2]),
                      midstance_xd=float(x[3]), internal=tuple(float(a) for a in x[4:]),
-                     internal_names=names, orbit=orbit, heel_strike_time=t_heel)
+                     internal_names=tuple(spec.runtime.internal_names), orbit=orbit,
+                     heel_strike_time=t_heel)
     return BodyGait(body, f, v, g.step_length, float(x[0]), float(x[1]), g.midstance_speed,
                     g.push_off, float(np.abs(r).max()), it, **extra)
+
+
+@lru_cache(maxsize=256)
+def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
+    """The nominal gait of ``body`` at step frequency ``f``, speed ``v``, timestep ``h``
+    (damped Newton from the point-mass gait).
+
+    Raises:
+        MjbridgeError: if Newton does not converge (no periodic open-loop gait nearby).
+    """
+    x, r, it, _ = _newton(body, f, v, h)
+    return _gait(body, f, v, h, x, r, it)
+
+
+@lru_cache(maxsize=8)
+def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
+               ) -> tuple[BodyGait, ...]:
+    """The nominal gaits of many walkers of ``body``, ``walkers`` their ``(f, v)``, by
+    continuation.
+
+    The distinct ``(f, v)`` are sorted; the middle one is solved by :func:`body_gait`'s damped
+    Newton and the others in turn outwards from it, up and down, each by :func:`_broyden` from
+    the last solved walker's Jacobian, its first guess the straight line through the last two
+    solved gaits (else the last one's). Each gait meets the same tolerance as Newton's,
+    ``max |r| <= SHOOTING_TOL``; a walker Broyden does not solve is solved by Newton from the
+    point-mass gait as alone. The result depends only on ``walkers`` (one run's walkers always
+    get the same gaits).
+
+    Raises:
+        MjbridgeError: the error :func:`body_gait` raises for the first walker in ``walkers``
+            that has no gait (the others are still tried, so that it is the first one's).
+    """
+    distinct = sorted(set(walkers))
+    if len(distinct) == 1:
+        return (body_gait(body, *distinct[0], h),) * len(walkers)
+    mid = len(distinct) // 2
+    scale = 1.0 / np.abs(np.array(distinct[mid]))  # (f, v) relative to the middle walker's
+    found: dict[tuple[float, float], BodyGait] = {}
+    errors: dict[tuple[float, float], MjbridgeError] = {}
+
+    def sweep(order, solved, jac):
+        """Solve ``order`` in turn after ``solved`` ((f, v) scaled, x) with ``jac``."""
+        first = None
+        for key in order:
+            out = None
+            if jac is not None and solved:
+                guesses = [solved[-1][1]]
+                if len(solved) > 1:  # the line through the last two gaits
+                    (p0, x0), (p1, x1) = solved[-2], solved[-1]
+                    dp = p1 - p0
+                    s = float((np.array(key) * scale - p1) @ dp / (dp @ dp))
+                    guesses.insert(0, x1 + s * (x1 - x0))
+                out = _broyden(body, *key, h, guesses, jac)
+            if out is None:
+                try:
+                    out = _newton(body, *key, h)
+                except MjbridgeError as exc:
+                    errors[key] = exc
+                    continue
+            x, r, it, j = out
+            jac = j if j is not None else jac
+            first = jac if first is None else first
+            solved.append((np.array(key) * scale, x))
+            found[key] = _gait(body, *key, h, x, r, it)
+        return solved, first
+
+    up, jac = sweep(distinct[mid:], [], None)
+    # down from the middle: its Jacobian, the line through the first two gaits above
+    sweep(distinct[mid - 1::-1], up[:2][::-1], jac)
+    for key in walkers:
+        if key in errors:
+            raise errors[key]
+    return tuple(found[key] for key in walkers)
+
+
+def _gaits_of(scenario: Scenario, model: CrowdModel) -> tuple[BodyGait, ...]:
+    """The body model's nominal gait of each of ``model``'s bipeds (:func:`body_gaits`)."""
+    walkers = tuple((float(g.step_frequency), float(g.speed)) for g in model.gaits)
+    return body_gaits(scenario.run.body, walkers, scenario.run.timestep)
 
 
 def apply_nominal(scenario: Scenario, model: CrowdModel) -> None:
@@ -272,9 +416,7 @@ def apply_nominal(scenario: Scenario, model: CrowdModel) -> None:
                             "to the stance foot; use x_error_reference = foot_reference = "
                             "'stance_foot'")
     lateral = np.zeros((model.groups, 3))
-    for j, g in enumerate(model.gaits):
-        bg = body_gait(body.name, float(g.step_frequency), float(g.speed),
-                       scenario.run.timestep)
+    for j, bg in enumerate(_gaits_of(scenario, model)):
         model.gait[j, core.G_VMID] = bg.midstance_speed
         model.gait[j, core.G_YD_MEAS] = bg.midstance_speed
         model.gait[j, core.G_PUSH] = bg.push_off
@@ -299,9 +441,7 @@ def initial_state(scenario: Scenario, model: CrowdModel, state: CrowdState) -> C
     k = len(body.runtime.internal_names)
     out.body = np.zeros((model.groups, k))
     xs = float(state.y[0])
-    for j, g in enumerate(model.gaits):
-        bg = body_gait(body.name, float(g.step_frequency), float(g.speed),
-                       scenario.run.timestep)
+    for j, (g, bg) in enumerate(zip(model.gaits, _gaits_of(scenario, model), strict=True)):
         orbit = bg.orbit
         b = 2 + core.NB * j
         y_rel = float(state.y[b + 1] - state.foot[j, 1])
