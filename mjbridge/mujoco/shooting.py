@@ -255,7 +255,13 @@ def _newton(body: str, f: float, v: float, h: float
             dz = np.zeros(x.size)
             dz[i] = SHOOTING_EPS
             jac[:, i] = (residual(x + dz) - residual(x - dz)) / (2.0 * SHOOTING_EPS)
-        x, r = _damped(residual, x, np.linalg.solve(jac, r))
+        try:
+            step = np.linalg.solve(jac, r)
+        except np.linalg.LinAlgError:
+            raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, "
+                                f"v = {v:g} (singular shooting Jacobian at residual "
+                                f"{np.abs(r).max():.2e})") from None
+        x, r = _damped(residual, x, step)
         it += 1
     if not np.abs(r).max() <= ACCEPT_TOL:
         raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, v = {v:g} "
