@@ -17,10 +17,16 @@ centre of mass over the stance foot, y = yf) to the next mid-stance.
   ``mirror(state at the next mid-stance) - state = 0`` for each. The orbit is sampled through one
   step (:attr:`BodyGait.orbit`) to start crowds at random phases on it (:func:`initial_state`).
 
-Newton uses a central finite-difference Jacobian. The controller then uses V_mid (its ``ydot``
-reference), I (its nominal push-off) and, for a swaying body, the lateral nominal (its errors
-are taken from the orbit's mid-stance lateral state, and its nominal foot is ``step_width`` to
-the side; :meth:`mjbridge.controller.Controller.step`) instead of the point-mass values
+Newton uses a central finite-difference Jacobian (:func:`body_gait`). **Many walkers**
+(individual walkers, groups of different gaits; :func:`body_gaits`) are solved by continuation
+in (f, v): the middle one by Newton, each next one from its neighbour's gait and Jacobian,
+updated by Broyden's rule (one step map an iteration instead of 2n + 1 for n unknowns), to the
+same tolerance; Newton alone where that does not converge.
+
+The controller then uses V_mid (its ``ydot`` reference), I (its nominal push-off) and, for a
+swaying body, the lateral nominal (its errors are taken from the orbit's mid-stance lateral
+state, and its nominal foot is ``step_width`` to the side;
+:meth:`mjbridge.controller.Controller.step`) instead of the point-mass values
 (:func:`apply_nominal`), so the controlled gait's fixed point has zero errors.
 """
 
@@ -336,6 +342,21 @@ def body_gait(body: str, f: float, v: float, h: float) -> BodyGait:
     return _gait(body, f, v, h, x, r, it)
 
 
+def _guesses(solved: list[tuple[np.ndarray, np.ndarray]], p: np.ndarray) -> list[np.ndarray]:
+    """First guesses of the unknowns at scaled ``(f, v)`` ``p`` from ``solved`` ((p, x) in the
+    order solved): the straight line through the last solved gait and the latest one before
+    it at least as far from it as ``p`` is (a closer pair's slope is mostly the gaits' own
+    roughness in f), then the last solved gait itself."""
+    p1, x1 = solved[-1]
+    gap = float(np.abs(p - p1).max())
+    for p0, x0 in reversed(solved[:-1]):
+        dp = p1 - p0
+        if float(np.abs(dp).max()) >= gap or p0 is solved[0][0]:
+            s = float((p - p1) @ dp / (dp @ dp))
+            return [x1 + s * (x1 - x0), x1]
+    return [x1]
+
+
 @lru_cache(maxsize=8)
 def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
                ) -> tuple[BodyGait, ...]:
@@ -368,13 +389,7 @@ def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
         for key in order:
             out = None
             if jac is not None and solved:
-                guesses = [solved[-1][1]]
-                if len(solved) > 1:  # the line through the last two gaits
-                    (p0, x0), (p1, x1) = solved[-2], solved[-1]
-                    dp = p1 - p0
-                    s = float((np.array(key) * scale - p1) @ dp / (dp @ dp))
-                    guesses.insert(0, x1 + s * (x1 - x0))
-                out = _broyden(body, *key, h, guesses, jac)
+                out = _broyden(body, *key, h, _guesses(solved, np.array(key) * scale), jac)
             if out is None:
                 try:
                     out = _newton(body, *key, h)
