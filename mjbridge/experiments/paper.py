@@ -863,7 +863,8 @@ BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bo
 BODY_CRITICAL_RESOLUTION = (64, 16)  # simulation method's final bracket [walkers] (quick, full)
 # Arup's ramp for the bodies' individual walkers on MuJoCo: (start, add, every [time units],
 # duration [time units]); seeds. A body's individual walkers cost about 35 ms per walker and
-# time unit here (legs, 20 walkers) and each walker's own gait shooting 3-8 s, so the full
+# time unit here (legs, 20 walkers) and each walker's own gait 0.2-0.6 s (continued from its
+# neighbour's, shooting.body_gaits; the first walker's Newton 2-12 s), so the full
 # ramp here is far shorter than Arup's (`arup`: 50 + 10 every 298 time units to 260): 2 walkers
 # and 2 more every 20 time units to 6, which measures the cost but stays below any onset.
 BODY_RAMP = ((2.0, 2.0, 5.0, 12.0), (2.0, 2.0, 20.0, 50.0))
