@@ -19,8 +19,8 @@ import numba
 # module: its kind code, vector slots and compiled motion are read by the compiled flow).
 _SOURCES = ("../core.py", "hybrid.py", "fast.py", "individual.py", "deck.py", "../controller.py",
             "../lateral.py", "../surfaces/*.py", "../walkers/*.py", "../mujoco/kernels.py",
-            "../mujoco/native.py", "../mujoco/jumps.py", "../mujoco/body_pelvis.py",
-            "../mujoco/body_jointed.py")
+            "../mujoco/native.py", "../mujoco/jumps.py", "../mujoco/body_legs.py",
+            "../mujoco/body_pelvis.py", "../mujoco/body_jointed.py")
 
 
 def source_files() -> list[Path]:
