@@ -277,6 +277,54 @@ def test_block_projection_keeps_a_bodys_extra_rows(body):
     np.testing.assert_allclose(extra @ d.qvel, 0.0, atol=1e-12 * scale)
 
 
+def test_a_singular_projection_names_its_body_time_and_dependent_rows():
+    """A projection whose Gram matrix is exactly singular (an extra row of zeros: no impulse
+    along it can zero a rate, and the compiled block solve finds a zero pivot) fails with one
+    line naming the body, the time and the dependent row, not numpy's bare error."""
+    import mujoco
+
+    from mjbridge.errors import MjbridgeError
+    from mjbridge.mujoco.engine import open_crowd
+
+    crowd = open_crowd(_blocks_scenario("bridge", 2))
+    mujoco.mj_forward(crowd.m, crowd.d)
+    legs = crowd.active_legs()
+    qvel = crowd.d.qvel.copy()
+    with pytest.raises(MjbridgeError) as err:
+        crowd.jumps.project(legs, np.zeros((1, crowd.m.nv)))
+    msg = str(err.value)
+    assert msg == (f"the point-mass body on the mujoco engine at t = {crowd.d.time:.6g}: the "
+                   f"heel-strike projection's matrix J M^-1 J^T over {legs.size + 1} constraint "
+                   "rows is singular (numpy: Singular matrix); linearly dependent rows: extra "
+                   "row 0 (a zero row)")
+    np.testing.assert_array_equal(crowd.d.qvel, qvel)  # (nothing was changed)
+
+
+def test_a_singular_toe_jacobian_names_the_walker_and_its_joints():
+    """The pinned toe's rates solved over joints that include one not moving that toe (the
+    other leg's hip, a zero column): one line naming the body, the biped, the toe site and
+    the joints."""
+    import mujoco
+
+    from mjbridge.errors import MjbridgeError
+    from mjbridge.mujoco.bodies import pin_toe_rates
+    from mjbridge.mujoco.engine import open_crowd
+
+    crowd = open_crowd(_blocks_scenario("bridge", 2, "legs"))
+    rt = crowd.body_runtime
+    dofs = np.array([rt.dadr[1, 0, 0], rt.dadr[1, 0, 1], rt.dadr[1, 1, 0]])
+    with pytest.raises(MjbridgeError) as err:
+        pin_toe_rates(crowd, 1, int(rt.toe[1, 0]), dofs)
+    m = crowd.m
+    joints = ", ".join(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.dof_jntid[i]))
+                       for i in dofs)
+    assert str(err.value) == (
+        f"the legs body on the mujoco engine at t = {crowd.d.time:.6g}: biped 1's toe site "
+        f"biped1/leg_a_toe's Jacobian over its stance leg's joints ({joints}) is singular "
+        "(numpy: Singular matrix), so the rates that pin the toe to its foot have no unique "
+        "solution")
+
+
 def _same_run(a, b, x_tol: float) -> None:
     """Identical footstep sequences (who stepped, in order), times and feet to rounding's
     drift, the bridge to ``x_tol``."""

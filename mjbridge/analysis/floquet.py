@@ -49,6 +49,7 @@ from mjbridge.crowd import build_model
 from mjbridge.engines import get_engine
 from mjbridge.errors import MjbridgeError, NoOrbit
 from mjbridge.params import CrowdParams, Scenario
+from mjbridge.solvers import damped_step
 
 MAPS = ("step", "stride")
 
@@ -273,37 +274,11 @@ def fixed_point(smap: SectionMap, tol: float = 1e-11, max_newton: int = 8,
             ds = np.linalg.solve(jac - np.eye(s.size), -res)
         except np.linalg.LinAlgError:
             break
-        s, res = _damped_step(smap, s, ds)
+        # From a start far from the fixed point (the nominal gait on a rigid deck, where a
+        # heavy crowd in step holds the deck far from rest) a full step can land on a section
+        # state the map cannot be taken from: the step is then shortened.
+        s, res = damped_step(lambda trial: smap.difference(smap(trial), trial), s, ds)
     return s, float(np.abs(res).max())
-
-
-# Newton's step is halved at most this many times while the map cannot be taken from it.
-DAMPED_HALVINGS = 6
-
-
-def _damped_step(smap: SectionMap, s: np.ndarray, ds: np.ndarray):
-    """``s + lam ds`` and its residual, for the largest ``lam = 2^-k`` (k <= DAMPED_HALVINGS)
-    from which the map can be taken.
-
-    From a start far from the fixed point (the nominal gait on a rigid deck, where a heavy
-    crowd in step holds the deck far from rest) a full Newton step can land on a section state
-    the biped cannot be put in or walk from (a body model's stance hip beyond its leg's reach,
-    a fall within the step); the step is then shortened along the same direction. The full
-    step is tried first, so a search that never meets such a state is unchanged.
-
-    Raises:
-        MjbridgeError: the map's own error where even the shortest step fails.
-    """
-    lam = 1.0
-    for k in range(DAMPED_HALVINGS + 1):
-        trial = s + lam * ds
-        try:
-            return trial, smap.difference(smap(trial), trial)
-        except MjbridgeError:
-            if k == DAMPED_HALVINGS:
-                raise
-        lam *= 0.5
-    raise AssertionError("unreachable")
 
 
 def floquet(scenario: Scenario, map: str | None = None, engine: str | None = None,

@@ -383,6 +383,27 @@ def _walker_rk4(rates, kind, surf, pos, i, s0, s1, t0, d, xd0, xd1, kst, wi, pi,
 
 
 @numba.njit(cache=True)
+def _record_sample(s, t, total, coupled, xd, deck, w, ts, xs_out, fs_out, ws_out):
+    """Sample ``s`` of a run at time ``t``: the time, the walkers' total force on the deck
+    ``total`` (:func:`_flow`'s, which also set ``deck``), the deck state (a coupled deck's
+    modes ``xd``, else the prescribed deck's X and Xdot from ``deck``; then W and D) and, where
+    ``ws_out`` has room for it, every walker's state ``w``."""
+    nd = xs_out.shape[1]
+    ts[s] = t
+    fs_out[s] = total
+    if coupled:
+        for m in range(nd - 2):
+            xs_out[s, m] = xd[m]
+    else:
+        xs_out[s, 0] = deck[1]
+        xs_out[s, 1] = deck[2]
+    xs_out[s, nd - 2] = xd[nd - 2]
+    xs_out[s, nd - 1] = xd[nd - 1]
+    if s < ws_out.shape[0]:
+        ws_out[s] = w
+
+
+@numba.njit(cache=True)
 def _integrate_deferred(force, rates, event, shift, kind, surf, w, p, pos, breaks, t_next, h,
                         t_end, stride, n_samples, ts, xs_out, fs_out, ws_out, steps, xd_info,
                         skip, fallen, leave, depart_col, j_first, j_pause):
@@ -445,19 +466,9 @@ def _integrate_deferred(force, rates, event, shift, kind, surf, w, p, pos, break
         if j == j_pause and j < n_steps:
             break
         if j % stride == 0 and s < n_samples:
-            ts[s] = t
-            fs_out[s] = _flow(force, rates, kind, surf, t, xd, w, p, pos, dxd, dw, deck, fw,
-                              phis, qdd, now, _active(skip, surf, pos, t, now, fallen))
-            if coupled:
-                for m in range(2 * nm):
-                    xs_out[s, m] = xd[m]
-            else:
-                xs_out[s, 0] = deck[1]
-                xs_out[s, 1] = deck[2]
-            xs_out[s, nd - 2] = xd[nd - 2]
-            xs_out[s, nd - 1] = xd[nd - 1]
-            if s < ws_out.shape[0]:
-                ws_out[s] = w
+            total = _flow(force, rates, kind, surf, t, xd, w, p, pos, dxd, dw, deck, fw, phis,
+                          qdd, now, _active(skip, surf, pos, t, now, fallen))
+            _record_sample(s, t, total, coupled, xd, deck, w, ts, xs_out, fs_out, ws_out)
             s += 1
         if j == n_steps:
             break
@@ -751,19 +762,9 @@ def _integrate(force, rates, event, shift, kind, surf, w, p, pos, breaks, t_next
         if j == j_pause and j < n_steps:
             break
         if j % stride == 0 and s < n_samples:
-            ts[s] = t
-            fs_out[s] = _flow(force, rates, kind, surf, t, xd, w, p, pos, dxd, dw, deck, fw,
-                              phis, qdd, idx, _active(skip, surf, pos, t, idx, fallen))
-            if coupled:
-                for m in range(2 * nm):
-                    xs_out[s, m] = xd[m]
-            else:
-                xs_out[s, 0] = deck[1]
-                xs_out[s, 1] = deck[2]
-            xs_out[s, nd - 2] = xd[nd - 2]
-            xs_out[s, nd - 1] = xd[nd - 1]
-            if s < ws_out.shape[0]:
-                ws_out[s] = w
+            total = _flow(force, rates, kind, surf, t, xd, w, p, pos, dxd, dw, deck, fw, phis,
+                          qdd, idx, _active(skip, surf, pos, t, idx, fallen))
+            _record_sample(s, t, total, coupled, xd, deck, w, ts, xs_out, fs_out, ws_out)
             s += 1
         if j == n_steps:
             break

@@ -486,7 +486,16 @@ def pin_toe_rates(crowd, j: int, toe: int, dofs: np.ndarray) -> None:
     jf = site_jacobian(m, d, crowd.cmj.foot_site[j])
     d.qvel[dofs] = 0.0
     rel = (jt - jf) @ d.qvel
-    d.qvel[dofs] = np.linalg.solve(jt[:, dofs], -rel)
+    try:
+        d.qvel[dofs] = np.linalg.solve(jt[:, dofs], -rel)
+    except np.linalg.LinAlgError as exc:
+        joints = ", ".join(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.dof_jntid[i]))
+                           for i in dofs)
+        raise MjbridgeError(
+            f"the {crowd.scenario.run.body} body on the mujoco engine at t = {d.time:.6g}: "
+            f"biped {j}'s toe site {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SITE, toe)}'s "
+            f"Jacobian over its stance leg's joints ({joints}) is singular (numpy: {exc}), so "
+            "the rates that pin the toe to its foot have no unique solution") from None
 
 
 def pinned_leg_force(crowd, tendon_force: np.ndarray, pins) -> np.ndarray:

@@ -244,7 +244,7 @@ class Crowd:
         shared = [cmj.surface.dof] if cmj.surface.dof >= 0 else []
         if self.deck is not None:
             shared += [int(x) for x in self.deck.mode_dof]
-        self.jumps = jumps.Jumps(self.m, self.d, lib, shared)
+        self.jumps = jumps.Jumps(self.m, self.d, lib, shared, body=scenario.run.body)
         self.cand_rows = np.empty((2 * self.p + 1, 6))
         self.eq_active = self.d.eq_active  # (a view: MjData's buffers are fixed)
         self._subtree_com, self._subtree_linvel = self.d.subtree_com, self.d.subtree_linvel
@@ -1297,15 +1297,6 @@ class MujocoEngine(Engine):
         if state is None:
             raise MjbridgeError("a MuJoCo run from a given crowd model needs its state")
         return MujocoRun(scenario, model, state, record)
-
-    def simulate(self, scenario: Scenario, *, progress: bool = False) -> Result:
-        try:
-            return super().simulate(scenario, progress=progress)
-        except np.linalg.LinAlgError as exc:
-            raise MjbridgeError(
-                f"the mujoco engine cannot simulate this scenario ({exc}): a biped of "
-                f"{scenario.biped_mass:g} m_h and a bridge mode of "
-                f"{scenario.surface.bridge.mass:g} m_h make its equations singular") from None
 
     def simulate_individual(self, scenario: Scenario, *, progress: bool = False) -> Result:
         return INDIVIDUAL(scenario, progress=progress)

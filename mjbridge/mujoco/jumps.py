@@ -39,6 +39,7 @@ import numba
 import numpy as np
 
 from mjbridge import core
+from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco import native
 
@@ -606,11 +607,14 @@ class Jumps:
             slide, a span's modes); every projection is solved through them
             (:func:`_solve_blocks`). Any set is exact; the cost is linear in the rows where
             it holds the deck's trees and nothing else.
+        body: the body model's name (:mod:`.bodies`), which a singular projection's error
+            names.
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData,
-                 lib: native.Library | None = None, shared=()):
+                 lib: native.Library | None = None, shared=(), *, body: str):
         self.model, self.data = model, data
+        self.body = body  # the body model's name, for errors
         self.nv = model.nv
         self.qvel = data.qvel
         self.ten_j = data.ten_J
@@ -761,6 +765,33 @@ class Jumps:
         matrix by numpy's solve, which raises on a singular one."""
         jac, minv_jt = self._rows(tendons, extra if extra.shape[0] else None)
         rate = jac @ self.qvel
-        lam = np.linalg.solve(jac @ minv_jt.T, rate)
+        gram = jac @ minv_jt.T
+        try:
+            lam = np.linalg.solve(gram, rate)
+        except np.linalg.LinAlgError as exc:
+            raise MjbridgeError(self._singular(tendons, jac, gram, exc)) from None
         self.qvel -= minv_jt.T @ lam
         return -lam[:k], rate[:k]
+
+    def _singular(self, tendons: np.ndarray, jac: np.ndarray, gram: np.ndarray,
+                  exc: np.linalg.LinAlgError) -> str:
+        """The error of a projection whose Gram matrix ``gram`` numpy found singular: the body,
+        the time, and the rows a null vector of ``gram`` combines (the rows that are
+        linearly dependent), each a leg tendon by name or an extra row by the kinematic trees
+        it moves (their root bodies' names)."""
+        m = self.model
+        null = np.abs(np.linalg.eigh(gram)[1][:, 0])  # eigenvector of the smallest eigenvalue
+        names = []
+        for i in np.flatnonzero(null > 1e-6 * null.max()):
+            if i < tendons.size:
+                names.append(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_TENDON, int(tendons[i])))
+                continue
+            roots = np.unique(m.body_rootid[m.dof_bodyid[np.flatnonzero(jac[i])]])
+            trees = ", ".join(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(b))
+                              for b in roots)
+            names.append(f"extra row {i - tendons.size} "
+                         f"({'moving ' + trees if trees else 'a zero row'})")
+        return (f"the {self.body} body on the mujoco engine at t = {self.data.time:.6g}: the "
+                f"heel-strike projection's matrix J M^-1 J^T over {gram.shape[0]} constraint "
+                f"rows is singular (numpy: {exc}); linearly dependent rows: "
+                f"{'; '.join(names)}")

@@ -44,6 +44,7 @@ from mjbridge.crowd import setup
 from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco import bodies
 from mjbridge.params import BipedParams, CrowdParams, Gains, RunParams, Scenario, SurfaceParams
+from mjbridge.solvers import damped_step
 
 # The MuJoCo engine (mjbridge.mujoco.engine.MUJOCO) that the shooting runs, set by the package
 # (mjbridge/mujoco/__init__.py): the engine finds a body's nominal gait here before its runs
@@ -52,7 +53,6 @@ ENGINE = None
 SHOOTING_TOL = 1e-9  # residual [sqrt(g l0), time units, l0]
 SHOOTING_EPS = 1e-6  # finite-difference step of the unknowns
 MAX_NEWTON = 12
-MAX_HALVINGS = 6  # damped Newton: shortest step 1/32 of Newton's
 ACCEPT_TOL = 1e-6  # largest residual accepted as converged
 MAX_BROYDEN = 8  # quasi-Newton iterations of a walker from its neighbour before Newton
 
@@ -218,22 +218,6 @@ def _residual(body: str, f: float, v: float, h: float):
     return residual
 
 
-def _damped(residual, x: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``x - step`` and its residual, the step halved (at most ``MAX_HALVINGS`` times) until
-    the biped walks: a full step from a guess far from an unstable open-loop orbit can start a
-    step the biped falls in (no residual).
-
-    Raises:
-        MjbridgeError: the fall's own error if even the shortest step falls.
-    """
-    for _ in range(MAX_HALVINGS):
-        try:
-            return x - step, residual(x - step)
-        except MjbridgeError:
-            step = 0.5 * step
-    return x - step, residual(x - step)
-
-
 def _newton(body: str, f: float, v: float, h: float
             ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
     """Damped Newton with a central finite-difference Jacobian from the point-mass gait.
@@ -267,7 +251,9 @@ def _newton(body: str, f: float, v: float, h: float
             raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, "
                                 f"v = {v:g} (singular shooting Jacobian at residual "
                                 f"{np.abs(r).max():.2e})") from None
-        x, r = _damped(residual, x, step)
+        # damped: from a guess far from an unstable open-loop orbit a full step can start a
+        # step the biped falls in (no residual)
+        x, r = damped_step(residual, x, -step)
         it += 1
     if not np.abs(r).max() <= ACCEPT_TOL:
         raise MjbridgeError(f"no periodic gait of body {body!r} found at f = {f:g}, v = {v:g} "
@@ -301,7 +287,7 @@ def _broyden(body: str, f: float, v: float, h: float, guesses: list[np.ndarray],
         if it == MAX_BROYDEN:
             return None
         try:
-            x_new, r_new = _damped(residual, x, np.linalg.solve(jac, r))
+            x_new, r_new = damped_step(residual, x, -np.linalg.solve(jac, r))
         except (MjbridgeError, np.linalg.LinAlgError):
             return None
         if not np.abs(r_new).max() < np.abs(r).max():
