@@ -16,6 +16,7 @@ from mjbridge.core import CrowdModel, CrowdState
 from mjbridge.errors import GaitError, ScenarioError
 from mjbridge.gait import NominalGait, nominal_gait
 from mjbridge.limits import check_run
+from mjbridge.onset import OnsetWatch, bridge_omega
 from mjbridge.params import Scenario
 from mjbridge.surfaces import span as _span
 
@@ -195,6 +196,22 @@ def draw_walkers(scenario: Scenario, rng: np.random.Generator) -> tuple[CrowdMod
                        surf=surface_vector(scenario), ctrl=controller_vector(scenario),
                        gaits=gaits)
     return model, arrivals
+
+
+def onset_watch(scenario: Scenario) -> OnsetWatch | None:
+    """The stop at the onset of a run of ``scenario`` (``walkers.stop_at_onset``: an
+    :class:`~mjbridge.onset.OnsetWatch` of its point-mass deck), or None."""
+    if not scenario.walkers.stop_at_onset:
+        return None
+    b = scenario.surface.bridge
+    return OnsetWatch(scenario.run.sample_interval, bridge_omega(b.stiffness, b.mass))
+
+
+def onset_stop_time(watch: OnsetWatch, dt: float, h: float) -> float:
+    """The grid time a run may advance to before it feeds ``watch`` again: one grid step past
+    the first sample that could confirm the onset (so that sample is recorded, and no later
+    one)."""
+    return grid_time(watch.next_stop() * dt + h, h)
 
 
 def grid_time(t: float, h: float) -> float:

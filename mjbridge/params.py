@@ -216,6 +216,11 @@ class WalkerParams:
             [1/time unit] (source: ``WALKER_FREQUENCY_SD``).
         speed_sd: s.d. of the walking speeds about ``biped.speed`` [sqrt(g l0)]
             (``WALKER_SPEED_SD``: no source, 0).
+        stop_at_onset: end the run at the sample where the onset rule (:mod:`mjbridge.onset`)
+            confirms a sustained crossing of the deck's envelope, as Arup's test stopped adding
+            people once the deck moved (a ``ramp`` or ``arrivals`` on the point-mass deck,
+            ``surface.kind = "bridge"``; the biped on the analytic or mujoco engine). Its onset
+            is the whole run's; the result says why it ended (``Result.ended_early``).
     """
 
     individual: bool = False
@@ -225,8 +230,12 @@ class WalkerParams:
     mass_sd: float = WALKER_MASS_SD
     frequency_sd: float = WALKER_FREQUENCY_SD
     speed_sd: float = WALKER_SPEED_SD
+    stop_at_onset: bool = False
 
     def __post_init__(self):
+        if not isinstance(self.stop_at_onset, bool):
+            raise ScenarioError(f"walkers.stop_at_onset must be true or false, got "
+                                f"{_shown(self.stop_at_onset)}")
         if not isinstance(self.individual, bool):
             raise ScenarioError(f"walkers.individual must be true or false, got "
                                 f"{self.individual!r}")
@@ -247,6 +256,9 @@ class WalkerParams:
         object.__setattr__(self, "departures", _times("walkers.departures", self.departures))
         if ramp and self.arrivals:
             raise ScenarioError("give walkers.ramp or walkers.arrivals, not both")
+        if self.stop_at_onset and not (ramp or self.arrivals):
+            raise ScenarioError("walkers.stop_at_onset needs a crowd that grows (walkers.ramp or "
+                                "walkers.arrivals): a constant crowd has no onset to stop at")
         _set(self, "mass_sd", _non_negative("walkers.mass_sd", self.mass_sd))
         _set(self, "frequency_sd", _non_negative("walkers.frequency_sd", self.frequency_sd))
         _set(self, "speed_sd", _non_negative("walkers.speed_sd", self.speed_sd))
@@ -436,6 +448,22 @@ def _build(cls, data: Any, where: str):
     return cls(**data)
 
 
+def _check_stop_at_onset(sc: Scenario) -> None:
+    """The runs that stop at their onset (``walkers.stop_at_onset``); one line for the others."""
+    if sc.surface.kind != "bridge":
+        why = ("its deck place is chosen from the run's end (measures.deck_place)"
+               if sc.surface.kind == "span" else "it has no deck to set in motion")
+        raise ScenarioError(f"walkers.stop_at_onset runs on the point-mass deck (surface.kind "
+                            f"'bridge'), not on {sc.surface.kind!r}: {why}")
+    if sc.walker.model != "biped":
+        raise ScenarioError(f"walkers.stop_at_onset is not available for walker model "
+                            f"{sc.walker.model!r} (its deck integrator does not stop at the "
+                            "onset); the biped's runs do")
+    if sc.run.engine not in ("analytic", "mujoco"):
+        raise ScenarioError(f"walkers.stop_at_onset runs on the analytic or mujoco engine (their "
+                            f"individual walkers), not {sc.run.engine!r}")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A complete, validated description of one simulation.
@@ -470,6 +498,8 @@ class Scenario:
             raise ScenarioError("scenario.name must be a string")
         if self.walkers.enabled:  # the schedule's size and departures, before any run
             self.walkers.count(self.run.duration, self.crowd.pedestrians)
+        if self.walkers.stop_at_onset:
+            _check_stop_at_onset(self)
 
     # ------------------------------------------------------------------ derived
     @property
@@ -533,10 +563,13 @@ class Scenario:
         data["walkers"] = {k: list(v) if isinstance(v, tuple) else v
                            for k, v in data["walkers"].items()}
         data["walker"] = self.walker.to_dict()
-        # unset checkpoint settings are left out: every other scenario's file stays as it was
+        # unset checkpoint settings and stop are left out: every other scenario's file stays
+        # as it was
         for key, default in (("checkpoint", ""), ("checkpoint_every", 60.0)):
             if not complete and data["run"][key] == default:
                 del data["run"][key]
+        if not complete and not data["walkers"]["stop_at_onset"]:
+            del data["walkers"]["stop_at_onset"]
         return data
 
     @classmethod

@@ -24,6 +24,7 @@ from mjbridge.errors import ResultError, ScenarioError
 from mjbridge.files import atomic_open
 from mjbridge.layout import FOOTSTEP_COLUMNS, FORMAT_VERSION
 from mjbridge.limits import LimitError, check_memory
+from mjbridge.onset import ONSET_FOUND
 from mjbridge.params import Scenario
 
 __all__ = ["FOOTSTEP_COLUMNS", "FORMAT_VERSION", "Fall", "Result", "load_result"]
@@ -100,6 +101,10 @@ class Result:
         joint_names: ``(positions, velocities)``: the names of ``joint_pos``' and
             ``joint_vel``'s columns (``joint`` for a one-coordinate joint, ``joint:k`` for
             coordinate k of a ball joint); None for the point mass. Metadata ``joints``.
+        stop_reason: why the engine ended the run before ``run.duration`` other than a fall:
+            :data:`mjbridge.onset.ONSET_FOUND` for a run that stopped at its onset
+            (``walkers.stop_at_onset``; its last sample is where the onset was confirmed);
+            None otherwise. Metadata ``stop_reason`` (optional).
     """
 
     scenario: Scenario
@@ -129,6 +134,7 @@ class Result:
     joint_vel: np.ndarray | None = None
     joint_force: np.ndarray | None = None
     joint_names: tuple[tuple[str, ...], tuple[str, ...]] | None = None
+    stop_reason: str | None = None
 
     # ------------------------------------------------------------------ views
     @property
@@ -148,6 +154,8 @@ class Result:
         run = self.scenario.run
         if self.end_time >= round(run.duration / run.timestep) * run.timestep - 0.5 * run.timestep:
             return None
+        if self.stop_reason is not None:
+            return {"time": float(self.end_time), "reason": self.stop_reason}
         last = [f for f in self.falls if f.time >= self.end_time - run.timestep]
         if last:
             f = last[-1]
@@ -219,6 +227,8 @@ class Result:
             "stats": self.stats,
             "footstep_columns": list(FOOTSTEP_COLUMNS),
         }
+        if self.stop_reason is not None:
+            meta["stop_reason"] = self.stop_reason
         if self.joint_names is not None:
             meta["joints"] = {"positions": list(self.joint_names[0]),
                               "velocities": list(self.joint_names[1])}
@@ -470,7 +480,20 @@ def _check_meta(path: Path, meta, scenario: Scenario, p: int) -> dict:
         out.append(Fall(f["biped"], t, f["reason"]))
     if len({f.biped for f in out}) != len(out):
         raise _bad(path, "metadata falls: a walker falls once")
-    return {"engine": meta["engine"], "falls": out, "end_time": end_time,
+    fields = {}
+    if "stop_reason" in meta:
+        run = scenario.run
+        if meta["stop_reason"] != ONSET_FOUND:
+            raise _bad(path, f"metadata stop_reason must be {ONSET_FOUND!r}, got "
+                             f"{meta['stop_reason']!r}"[:200])
+        if not scenario.walkers.stop_at_onset:
+            raise _bad(path, f"metadata stop_reason {ONSET_FOUND!r} in a run without "
+                             "walkers.stop_at_onset")
+        if end_time >= round(run.duration / run.timestep) * run.timestep - 0.5 * run.timestep:
+            raise _bad(path, f"metadata stop_reason {ONSET_FOUND!r} but the run reached its "
+                             "run.duration")
+        fields["stop_reason"] = ONSET_FOUND
+    return {**fields, "engine": meta["engine"], "falls": out, "end_time": end_time,
             "wall_seconds": _number(path, "wall_seconds", meta["wall_seconds"]),
             "stats": dict(stats)}
 

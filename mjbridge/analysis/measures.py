@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from mjbridge import onset as onset_rule
 from mjbridge import surfaces, units
 from mjbridge.crowd import surface_vector
 from mjbridge.errors import ResultError
@@ -26,8 +27,8 @@ ORBIT_WINDOW = 20.0 / units.TIME_UNIT_S  # paper Fig. S1: peaks over the last 20
 # "periodic" -- 1:1 entrained two-step periodic motion: every positive peak of X over the orbit
 #   window equal within PERIODIC_SPREAD of their mean (the orbit diagram shows one point).
 # "multi-frequency" -- otherwise (several distinct peaks: quasi-periodic or long-period motion).
-REST_RMS = 1e-3
-ONSET_LEVEL = math.sqrt(2.0) * REST_RMS  # envelope of a sinusoid of RMS REST_RMS [l0]
+REST_RMS = onset_rule.REST_RMS
+ONSET_LEVEL = onset_rule.ONSET_LEVEL  # envelope of a sinusoid of RMS REST_RMS [l0]
 DECAY_RATIO = 0.5
 PERIODIC_SPREAD = 0.02
 # A run that ended in a fall has no steady state: its regime is "fell".
@@ -41,20 +42,11 @@ def _window(result: Result, window: float) -> np.ndarray:
     return t >= t[-1] - window - 1e-9
 
 
-# Onset of sustained growth (crowds that grow during the run; any run), on the bridge's envelope
-# A(t) = sqrt(X^2 + (Xdot / omega_b)^2), exact for harmonic motion at the natural frequency and
-# independent of the sampling:
-#   L(t) = mean of log A over the trailing ONSET_SMOOTH time units (~20 bridge periods);
-#   the bridge is in motion once exp(L) reaches ONSET_LEVEL (the amplitude of a sinusoid of the
-#   "rest" RMS, REST_RMS) and stays there for ONSET_SUSTAIN time units (or to the end);
-#   the onset is where the growth that got it there began: the minimum of exp(L) before that
-#   crossing. A walker stepping off (a fall) kicks the deck; where the kick multiplies exp(L) by
-#   more than ONSET_KICK, the minimum is sought only from 2 ONSET_SMOOTH after the fall (when
-#   the kick has left both windows): what came before was that walker's own swaying.
-# None when the bridge never gets in motion.
-ONSET_SMOOTH = 60.0
-ONSET_SUSTAIN = 300.0
-ONSET_KICK = 3.0
+# Onset of sustained growth (crowds that grow during the run; any run): the rule and its
+# constants are mjbridge.onset's (one implementation, shared with the engines' stop at the onset).
+ONSET_SMOOTH = onset_rule.ONSET_SMOOTH
+ONSET_SUSTAIN = onset_rule.ONSET_SUSTAIN
+ONSET_KICK = onset_rule.ONSET_KICK
 
 
 SPAN_PLACES = 97  # a span's deck is read at this many even places, its ends and mid-span included
@@ -88,8 +80,7 @@ def deck_signal(result: Result) -> tuple[np.ndarray, np.ndarray, float]:
     where = deck_place(result)
     if where is None:
         b = result.scenario.surface.bridge
-        omega = math.sqrt(b.stiffness / b.mass) if b.stiffness > 0.0 else 1.0
-        return result.bridge_x, result.bridge_v, omega
+        return result.bridge_x, result.bridge_v, onset_rule.bridge_omega(b.stiffness, b.mass)
 
     u, k = where
     surf = surface_vector(result.scenario)
@@ -102,7 +93,7 @@ def envelope(result: Result) -> np.ndarray:
     """(S,) amplitude of the deck's oscillation, sqrt(X^2 + (Xdot/omega)^2) [l0]
     (:func:`deck_signal`)."""
     x, v, omega = deck_signal(result)
-    return np.sqrt(x**2 + (v / omega) ** 2)
+    return onset_rule.envelope(x, v, omega)
 
 
 def crowd_size(result: Result) -> np.ndarray:
@@ -113,7 +104,8 @@ def crowd_size(result: Result) -> np.ndarray:
 
 
 def onset(result: Result) -> dict:
-    """Start of the sustained growth of the bridge amplitude that set it in motion (rule above).
+    """Start of the sustained growth of the bridge amplitude that set it in motion
+    (:mod:`mjbridge.onset`'s rule; a crossing still above the level at the run's end counts).
 
     Returns:
         ``{"onset_time", "onset_pedestrians"}`` (None when there is no onset), the time [time
@@ -122,40 +114,10 @@ def onset(result: Result) -> dict:
     none = {"onset_time": None, "onset_pedestrians": None}
     if not surfaces.get(result.scenario.surface.kind).coupled or result.t.size < 3:
         return none
-    dt = result.scenario.run.sample_interval
-    k = max(int(round(ONSET_SMOOTH / dt)), 1)
-    a = envelope(result)
-    n = a.size
-    if n < 2 * k + 1:
+    start = onset_rule.onset_index(result.t, envelope(result), result.scenario.run.sample_interval,
+                                   [f.time for f in result.falls])
+    if start is None:
         return none
-    log_a = np.log(np.maximum(a, 1e-300))
-    c = np.concatenate([[0.0], np.cumsum(log_a)])
-    smooth = np.full(n, -np.inf)
-    smooth[k - 1:] = (c[k:] - c[:-k]) / k
-    above = smooth >= math.log(ONSET_LEVEL)
-    need = int(round(ONSET_SUSTAIN / dt))
-    cross = None
-    i = 0
-    while i < n:
-        if not above[i]:
-            i += 1
-            continue
-        j = i
-        while j < n and above[j]:
-            j += 1
-        if j - i >= need or j == n:
-            cross = i
-            break
-        i = j
-    if cross is None:
-        return none
-    first = k - 1
-    for f in result.falls:
-        before = int(np.searchsorted(result.t, f.time))
-        after = int(np.searchsorted(result.t, f.time + 2.0 * ONSET_SMOOTH))
-        if after <= cross and smooth[after] - smooth[max(before - 1, 0)] > math.log(ONSET_KICK):
-            first = max(first, after)
-    start = first + int(np.argmin(smooth[first:cross + 1]))
     return {"onset_time": float(result.t[start]),
             "onset_pedestrians": float(crowd_size(result)[start])}
 

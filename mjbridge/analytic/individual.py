@@ -119,7 +119,10 @@ from mjbridge.crowd import (
     draw_walkers,
     grid_time,
     initial_state,
+    onset_stop_time,
+    onset_watch,
 )
+from mjbridge.onset import ONSET_FOUND
 from mjbridge.params import Scenario
 from mjbridge.result import Fall, Result
 from mjbridge.surfaces import SURF_KIND
@@ -828,6 +831,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     if session is not None and session.resume is not None:
         t, wall0, steps = _restore(session.loaded(CHECKPOINT_KIND), deck, schedule, falls,
                                    samp_t, samp_y, samp_foot, samp_plan, samp_armed, steps, ctr)
+    watch = onset_watch(scenario)  # walkers.stop_at_onset (a resumed run's samples fed again)
+    stopped = watch is not None and _feed(watch, samp_t, samp_y, ctr, falls)
     bar = None
     if progress:
         bar = tqdm(total=round(duration), unit="t", desc="simulate", leave=False, disable=None)
@@ -835,7 +840,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     saving = session is not None and session.path is not None
     try:
         with runcontrol.deferred() if saving else contextlib.nullcontext() as held:
-            while True:
+            while not stopped:
                 came, gone = schedule.due(t)
                 for k in came:
                     deck.add(k, t)
@@ -846,6 +851,8 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
                 # a call of about one work budget (runcontrol), on the grid: the same result
                 t_stop = min(schedule.next_stop(duration),
                              grid_time(t + runcontrol.steps_per_call(deck.n) * h, h))
+                if watch is not None:  # not past the next sample that may confirm the onset
+                    t_stop = min(t_stop, onset_stop_time(watch, dt, h))
                 fstate[0] = t
                 status = advance(fstate, *deck.views()[:6], deck.mass[:deck.n],
                                  deck.line_x[:deck.n], deck.gait[:deck.n], model.surf,
@@ -865,6 +872,9 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
                         schedule.fell(k)
                     deck.remove(fell[:deck.n] == 0)
                     fell[:] = 0
+                if watch is not None and _feed(watch, samp_t, samp_y, ctr, falls):
+                    stopped = True  # the onset is confirmed at the last sample: the run ends
+                    break
                 if bar is not None and round(t) != bar.n:
                     bar.n = round(t)
                     bar.refresh()
@@ -909,7 +919,15 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
         step_frequencies=model.step_frequencies, step_lengths=model.step_lengths,
         masses=model.mass.copy(), line_x=model.line_x.copy(), extra_leg_work=extra,
         falls=falls, end_time=t, final_state=y_full, wall_seconds=wall, stats=stats,
-        arrival_times=schedule.arrive_at.copy(), departure_times=gone_at)
+        arrival_times=schedule.arrive_at.copy(), departure_times=gone_at,
+        stop_reason=ONSET_FOUND if stopped else None)
+
+
+def _feed(watch, samp_t, samp_y, ctr, falls: list[Fall]) -> bool:
+    """Feed the onset watch the samples recorded since it was last fed; True once the onset
+    is confirmed (at the last of them)."""
+    n, k = watch.n, int(ctr[CT_SAMPLE])
+    return watch.feed(samp_t[n:k], samp_y[n:k, 0], samp_y[n:k, 1], [f.time for f in falls])
 
 
 CHECKPOINT_KIND = "analytic-individual"
