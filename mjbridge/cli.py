@@ -131,6 +131,9 @@ def _add_model_options(p: argparse.ArgumentParser, *, crowd: bool) -> None:
                             "time units")
         g.add_argument("--individual", action="store_true", default=None,
                        help="simulate every pedestrian as its own walker (P = N)")
+        g.add_argument("--stop-at-onset", action="store_true", default=None,
+                       help="end a ramp or arrivals run where its onset is confirmed "
+                            "(walkers.stop_at_onset)")
 
 
 _OPTION_MAP = {
@@ -159,6 +162,7 @@ _OPTION_MAP = {
     "step_end": "controller.step_end",
     "ramp": "walkers.ramp",
     "individual": "walkers.individual",
+    "stop_at_onset": "walkers.stop_at_onset",
     "checkpoint": "run.checkpoint",
     "checkpoint_every": "run.checkpoint_every",
 }

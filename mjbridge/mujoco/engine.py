@@ -891,6 +891,9 @@ class Runner:
         # Paused at a sample (advance(pause=True)): the next advance goes on from the data as
         # it is, without starting a step (which would restart the legs' compensation).
         self.paused = False
+        # A paused run also pauses right after recording this sample or a later one (an onset
+        # watch's next possible stop, mjbridge.onset), wall time or not; None: only by it.
+        self.pause_sample: int | None = None
         # The samples recorded by one compiled call where the body state is the compiled one.
         self._sample = None
         c = crowd
@@ -1102,7 +1105,10 @@ class Runner:
                     if stalled.size:
                         self.fall = Fall(int(stalled[0]), t1, core.FALL_REASONS[core.FALL_STALLED])
                         return core.ST_FELL
-                if sampled and time.perf_counter() >= deadline and t1 < t_stop - 1e-12:
+                if sampled and t1 < t_stop - 1e-12 and (
+                        time.perf_counter() >= deadline
+                        or (self.pause_sample is not None
+                            and self.rec.ctr[core.CT_SAMPLE] > self.pause_sample)):
                     self.paused = True
                     return core.ST_PAUSED
         finally:

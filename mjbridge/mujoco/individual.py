@@ -75,17 +75,20 @@ from mjbridge.crowd import (
     draw_walkers,
     grid_time,
     initial_state,
+    onset_watch,
 )
 from mjbridge.errors import MjbridgeError
 from mjbridge.mujoco import bodies as _bodies
 from mjbridge.mujoco import deferred as _deferred
 from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import shooting as _shooting
+from mjbridge.onset import ONSET_FOUND
 from mjbridge.params import Scenario
 from mjbridge.result import Fall, Result
 from mjbridge.surfaces import span as span_surface
 
 NB = core.NB
+ST_ONSET = -1  # :func:`_advance`: paused at the sample where the onset was confirmed
 
 
 def sub_model(model: CrowdModel, ids: list[int]) -> CrowdModel:
@@ -251,16 +254,34 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
                                                     t_stop, alone))
 
 
+    watch = onset_watch(scenario)  # walkers.stop_at_onset
+
+    def onset() -> bool:  # feed the watch the samples so far; True: confirmed at the last
+        n, k1 = watch.n, int(rec.ctr[core.CT_SAMPLE])
+        if n < k0:
+            if watch.feed(out.t[n:k0], out.y[n:k0, 0], out.y[n:k0, 1], fall_times()):
+                return True
+            n = k0
+        return watch.feed(rec.t[n:k1], rec.y[n:k1, 0], rec.y[n:k1, 1], fall_times())
+
+    def fall_times():
+        return [f.time for f in falls]
+
+    stopped = False
     wall0 = 0.0
     if session is not None and session.resume is not None:
         (crowd, rec, runner, deck, ids, rebuilds, k0, t_stop, alone, wall0) = _restore(
             session.loaded(CHECKPOINT_KIND), scenario, model, out, schedule, falls, crossed,
             counts, stats_of, coupling)
-        status = _advance(runner, t_stop, pause_at)  # the stretch goes on to its stop
+        if watch is not None:
+            onset()  # the samples so far again (they did not confirm the onset)
+        # the stretch goes on to its stop
+        status = _advance(runner, t_stop, pause_at, watch, onset)
         t = float(crowd.d.time)
+        stopped = status == ST_ONSET
         if status != core.ST_FELL:
             runner.fall = None
-    while True:
+    while not stopped:
         off: set[int] = set()
         if runner is not None and runner.fall is not None:
             fall = runner.fall
@@ -304,13 +325,19 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
             runner = eng.Runner(crowd, rec)
             if abs(k0 * out.dt - t) <= 1e-9 * h + 1e-12:
                 runner.record_sample()  # the sample now, with the deck as it is from now on
+        if watch is not None and onset():
+            stopped = True  # the onset is confirmed at the sample now: the run ends
+            break
         if t >= duration - 1e-9 * h:
             break
         t_stop = schedule.next_stop(duration)
         if crossing:
             t_stop = min(t_stop, grid_time(t + CHECK, h))
-        status = _advance(runner, t_stop, pause_at)
+        status = _advance(runner, t_stop, pause_at, watch, onset)
         t = float(crowd.d.time)
+        if status == ST_ONSET:
+            stopped = True
+            break
         if status != core.ST_FELL:
             runner.fall = None
         if bar is not None:
@@ -372,7 +399,7 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
         joint_pos=None if out.joint_pos is None else out.joint_pos[:k].copy(),
         joint_vel=None if out.joint_vel is None else out.joint_vel[:k].copy(),
         joint_force=None if out.joint_force is None else out.joint_force[:k].copy(),
-        joint_names=out.joint_names)
+        joint_names=out.joint_names, stop_reason=ONSET_FOUND if stopped else None)
 
 
 def _body_stats(decks: list[dict]) -> dict:
@@ -448,13 +475,20 @@ _DECK = ("y", "foot", "plan", "armed", "t_hs", "extra_work")
 _OUT = ("t", "y", "foot", "plan", "armed", "joint_pos", "joint_vel", "joint_force")
 
 
-def _advance(runner: eng.Runner, t_stop: float, pause_at) -> int:
+def _advance(runner: eng.Runner, t_stop: float, pause_at, watch=None, onset=None) -> int:
     """``runner.advance(t_stop)``, pausing at samples after :data:`.engine.PAUSE_S` (which
     changes nothing, :meth:`.engine.Runner.advance`) for ``pause_at(t_stop)``: the progress
     bar, checkpoints, and signals held back while a body's callback runs
-    (:func:`.body_pelvis._servo_active`)."""
+    (:func:`.body_pelvis._servo_active`). With an onset ``watch``, also at its next possible
+    stop, where ``onset()`` feeds it: ``ST_ONSET`` when it confirms the onset there."""
+    if watch is not None:
+        runner.pause_sample = watch.next_stop()
     status = runner.advance(t_stop, pause=True)
     while status == core.ST_PAUSED:
+        if watch is not None:
+            if onset():
+                return ST_ONSET
+            runner.pause_sample = watch.next_stop()
         pause_at(t_stop)
         status = runner.advance(t_stop, pause=True)
     return status
