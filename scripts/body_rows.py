@@ -1,7 +1,7 @@
 """Recompute some bodies' rows of a saved ``mjbridge reproduce bodies`` table, after a body changed.
 
     python scripts/body_rows.py jointed [--out docs/reproduction] [--report REPRODUCTION.md]
-                                        [--jobs N] [--quick] [--columns C ...]
+                                        [--jobs N] [--quick] [--columns C ...] [--store DIR]
 
 Runs :func:`mjbridge.experiments.paper.bodies` for the named bodies alone (their nominal gait,
 rigid-ground multipliers, bridge runs and comparison row, with the settings of the saved table)
@@ -15,6 +15,12 @@ were recomputed and how long each took.
 "critical damping", "critical floquet", "critical simulation", ramp) are recomputed
 (:func:`mjbridge.experiments.paper.body_table`) and put into the saved rows; the gait, the
 bridge runs and the other columns stay as saved.
+
+``--store``: the sweep store (default ``OUT/cache``, as ``mjbridge reproduce``'s): every finished
+point is kept there, and a ramp point of the full table (Arup's schedule, hours for a body's
+seed) saves its run's checkpoints in ``STORE/bodies-ramp/checkpoints/`` (every
+``run.checkpoint_every`` s and when stopped by SIGINT/SIGTERM): rerun the same command after an
+interruption and finished points are read back, an interrupted ramp resumed from its checkpoint.
 """
 
 from __future__ import annotations
@@ -74,13 +80,15 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--columns", nargs="+", choices=BODY_COLUMNS,
                     help="recompute only these columns of the rows")
+    ap.add_argument("--store", type=Path, default=None,
+                    help="sweep store (default OUT/cache): finished points and ramp checkpoints")
     args = ap.parse_args(argv)
     try:
         path = args.out / "bodies.json"
         data = _saved(path, args.quick)
         preset = data["meta"].get("preset", "paper")
-        ctx = Context(quick=args.quick, jobs=args.jobs, cache_dir=None,
-                      preset=preset)
+        store = args.store if args.store is not None else args.out / "cache"
+        ctx = Context(quick=args.quick, jobs=args.jobs, cache_dir=store, preset=preset)
         start = time.perf_counter()
         if args.columns:
             _columns(ctx, data, args.names, args.columns)

@@ -22,7 +22,7 @@ from mjbridge.analysis.critical import DAMPING_AMPLITUDE
 from mjbridge.analysis.floquet import floquet
 from mjbridge.errors import MjbridgeError
 from mjbridge.experiments import stander
-from mjbridge.experiments.sweep import run_sweep
+from mjbridge.experiments.sweep import point_key, run_sweep
 from mjbridge.experiments.workers import (
     critical_point,
     damping_point,
@@ -581,6 +581,15 @@ LINEAR_AMPLITUDE = DAMPING_AMPLITUDE
 LINEAR_DURATION = 1000.0
 
 
+def arup_schedule(final: int) -> tuple[float, int, float]:
+    """Arup's ramp to ``final`` walkers: the interval between groups [time units], the groups
+    added after the first ``ARUP_START`` and the run's duration, half an interval past the last
+    group [time units]."""
+    every = ARUP_INTERVAL_S / units.TIME_UNIT_S
+    additions = (final - ARUP_START) // ARUP_GROUP
+    return every, additions, round((additions + 0.5) * every, 1)
+
+
 def linear_critical_n(ctx: Context) -> dict:
     """The linear prediction N = -B / c from the walkers' damping c at the bridge frequency.
 
@@ -623,10 +632,8 @@ def arup(ctx: Context) -> dict:
     (:func:`mjbridge.analysis.critical.by_damping` at the deck frequency, with the added-mass
     correction; the closed-form damping where the model has one, else by simulation).
     """
-    every = ARUP_INTERVAL_S / units.TIME_UNIT_S
     final = 230 if ctx.quick else 260
-    additions = (final - ARUP_START) // ARUP_GROUP
-    duration = round((additions + 0.5) * every, 1)
+    every, additions, duration = arup_schedule(final)
     seeds = list(range(2 if ctx.quick else 5))
     dt = 1.0 if ctx.quick else 0.5
 
@@ -861,14 +868,18 @@ BODY_DAMPING_DURATION = (250.0, 1000.0)
 BODY_CRITICAL_DURATION = (300.0, 400.0)  # simulation method's runs [time units] (quick, full)
 BODY_CRITICAL_GROUPS = 4  # simulation method: P identical groups (individual bodies cost more)
 BODY_CRITICAL_RESOLUTION = (64, 16)  # simulation method's final bracket [walkers] (quick, full)
-# Arup's ramp for the bodies' individual walkers on MuJoCo: (start, add, every [time units],
-# duration [time units]); seeds. A body's individual walkers cost about 35 ms per walker and
-# time unit here (legs, 20 walkers) and each walker's own gait 0.2-0.6 s (continued from its
-# neighbour's, shooting.body_gaits; the first walker's Newton 2-12 s), so the full
-# ramp here is far shorter than Arup's (`arup`: 50 + 10 every 298 time units to 260): 2 walkers
-# and 2 more every 20 time units to 6, which measures the cost but stays below any onset.
-BODY_RAMP = ((2.0, 2.0, 5.0, 12.0), (2.0, 2.0, 20.0, 50.0))
+# The ramp of the bodies' individual walkers on MuJoCo: (start, add, every [time units],
+# duration [time units]), seeds, sample interval [time units] and whether the run stops at its
+# onset (walkers.stop_at_onset). Full: Arup's schedule as `arup`'s (50 + 10 every 298 time units
+# to 260), each run ended where its onset is confirmed (300 time units after the crossing) and
+# saving checkpoints into the sweep store (body_table: a row's seed takes hours); sampled every
+# time unit (the onset's smoothing window is 60), which keeps its samples in memory. Quick: 2
+# walkers and 2 more every 5 time units to 6, which measures the cost but stays below any onset.
+BODY_RAMP = ((2.0, 2.0, 5.0, 12.0),
+             (float(ARUP_START), float(ARUP_GROUP), *arup_schedule(260)[::2]))
 BODY_RAMP_SEEDS = ((1,), (1, 2))
+BODY_RAMP_SAMPLE = (0.1, 1.0)
+BODY_RAMP_STOP = (False, True)
 BODY_RMS_N = 400  # the steady RMS is read at this N of the bridge sweep
 # the walker model beside the bodies (analytic engine)
 BODY_TABLE_WALKER = "hof"
@@ -901,6 +912,13 @@ def _critical_outcome(c: dict) -> dict:
     return {**c, "fell": any((e.get("details") or {}).get("fell") for e in evals)
             or any(g.get("fell") for g in growth.values()),
             "falls_at_N": [int(n) for n, g in growth.items() if g.get("fell")]}
+
+
+def ramp_checkpoint(store: Path, point: dict) -> Path:
+    """Where a ramp point of the bodies' table keeps its run's checkpoints: the sweep store's
+    ``bodies-ramp/checkpoints/<key>.npz``, the key that of the point without it (its
+    scenario, series and the physics sources: a changed engine never resumes an old run)."""
+    return Path(store) / "bodies-ramp" / "checkpoints" / f"{point_key(simulate_point, point)}.npz"
 
 
 def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict:
@@ -999,12 +1017,18 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
         for name, c in zip(everyone, sims, strict=True):
             rows[name]["critical"]["simulation"] = _critical_outcome(c)
     if "ramp" in columns:
-        ramps = _sweep(ctx, "bodies-ramp", simulate_point, [
+        ramp_points = [
             _pt(scs[name].replace(surface=SurfaceParams(kind="bridge", bridge=deck))
                 .with_updates({"walkers.ramp": [start, add, every],
-                               "run.duration": ramp_duration, "crowd.seed": s}),
+                               "run.duration": ramp_duration, "crowd.seed": s,
+                               "run.sample_interval": BODY_RAMP_SAMPLE[q]}
+                              | ({"walkers.stop_at_onset": True} if BODY_RAMP_STOP[q] else {})),
                 series=["envelope", "crowd_size"], series_step=1.0)
-            for name in everyone for s in seeds], on_error="record")
+            for name in everyone for s in seeds]
+        if ctx.cache_dir is not None and not ctx.quick:  # each run resumable from its own
+            for pt in ramp_points:
+                pt["checkpoint"] = str(ramp_checkpoint(ctx.cache_dir, pt))
+        ramps = _sweep(ctx, "bodies-ramp", simulate_point, ramp_points, on_error="record")
         for k, name in enumerate(everyone):
             # a run the engine stopped (its error is in the sweep's record) is an outcome here
             stopped = [s for s, r in zip(seeds, ramps[k * len(seeds):(k + 1) * len(seeds)],

@@ -8,9 +8,11 @@ place where the experiments simulate; figures are drawn afterwards from what the
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
+from mjbridge import checkpoint
 from mjbridge.analysis import critical as cr
 from mjbridge.analysis import measures
 from mjbridge.analysis import treadmill as tr
@@ -60,17 +62,34 @@ def _series(result, names, step, t_max):
     return out
 
 
+def _resumable(scenario: Scenario, path: Path):
+    """Simulate ``scenario`` saving checkpoints to ``path`` (every ``run.checkpoint_every`` s of
+    wall time and on SIGINT/SIGTERM, :mod:`mjbridge.checkpoint`), resumed from ``path`` if a
+    checkpoint is there; the checkpoint is removed once the run has finished."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    resume = path if path.is_file() else None
+    with checkpoint.session(scenario, path, scenario.run.checkpoint_every, resume):
+        result = simulate(scenario)
+    path.unlink(missing_ok=True)
+    return result
+
+
 def simulate_point(point: dict) -> dict:
     """Simulate ``point["scenario"]`` and measure it.
 
-    Point keys: ``scenario`` (dict), optional ``series`` (names), ``series_step`` [time units],
-    ``series_until`` [time units], ``extras`` (``metabolic``, ``treadmill``, ``steps``,
+    Point keys: ``scenario`` (dict), optional ``checkpoint`` (a file: the run saves checkpoints
+    there and resumes from one it finds, :func:`_resumable`), ``series`` (names),
+    ``series_step`` [time units], ``series_until`` [time units], ``extras`` (``metabolic``,
+    ``treadmill``, ``steps``,
     ``sway``: half the peak-to-peak lateral excursion of biped 0's centre of mass over the second
     half of the run [l0]). A body model's own figures (``result.stats``, e.g. ``trunk_angle_max``)
     are copied under ``body_stats``.
     """
     scenario = Scenario.from_dict(point["scenario"])
-    result = simulate(scenario)
+    if point.get("checkpoint"):
+        result = _resumable(scenario, Path(point["checkpoint"]))
+    else:
+        result = simulate(scenario)
     s = measures.summary(result)
     out = {
         "bridge_rms": s["bridge_rms"],
