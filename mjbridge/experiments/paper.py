@@ -1041,6 +1041,7 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                                   "engine_stopped_seeds": stopped,
                                   "pedestrians_final": [r["pedestrians_final"] for r in ramp],
                                   "end_time": [r["end_time"] for r in ramp],
+                                  "stop_reason": [r.get("stop_reason") for r in ramp],
                                   "wall_seconds": [r["wall_seconds"] for r in ramp],
                                   "walker_time": walker_time,
                                   "series": [r["series"] for r in ramp]}
@@ -1074,7 +1075,8 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
              "critical_groups": BODY_CRITICAL_GROUPS,
              "critical_resolution": BODY_CRITICAL_RESOLUTION[q],
              "ramp": {"start": start, "add": add, "every": every, "duration": ramp_duration,
-                      "seeds": list(seeds)},
+                      "seeds": list(seeds), "sample_interval": BODY_RAMP_SAMPLE[q],
+                      "stop_at_onset": BODY_RAMP_STOP[q]},
              "rms_N": BODY_RMS_N, "seed": 0, "walker": BODY_TABLE_WALKER,
              "cost": "wall seconds per simulated walker per time unit, shared machine"}
     return {"fixed": fixed, "anchors": anchors, "rows": rows,

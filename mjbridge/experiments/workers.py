@@ -107,6 +107,7 @@ def simulate_point(point: dict) -> dict:
         "pedestrians_final": s["pedestrians_final"],
         "onset_time": s["onset_time"],
         "onset_pedestrians": s["onset_pedestrians"],
+        "stop_reason": result.stop_reason,
     }
     body_stats = {k: _finite(v) for k, v in result.stats.items() if k.startswith("trunk_")}
     if body_stats:
