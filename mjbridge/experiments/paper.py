@@ -872,7 +872,8 @@ BODY_CRITICAL_RESOLUTION = (64, 16)  # simulation method's final bracket [walker
 # duration [time units]), seeds, sample interval [time units] and whether the run stops at its
 # onset (walkers.stop_at_onset). Full: Arup's schedule as `arup`'s (50 + 10 every 298 time units
 # to 260), each run ended where its onset is confirmed (300 time units after the crossing) and
-# saving checkpoints into the sweep store (body_table: a row's seed takes hours); sampled every
+# saving checkpoints into the sweep store (body_table: a row's seed takes hours; a walker model
+# beside the bodies, whose deck integrator does not stop, runs the whole ramp); sampled every
 # time unit (the onset's smoothing window is 60), which keeps its samples in memory. Quick: 2
 # walkers and 2 more every 5 time units to 6, which measures the cost but stays below any onset.
 BODY_RAMP = ((2.0, 2.0, 5.0, 12.0),
@@ -1022,7 +1023,8 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                 .with_updates({"walkers.ramp": [start, add, every],
                                "run.duration": ramp_duration, "crowd.seed": s,
                                "run.sample_interval": BODY_RAMP_SAMPLE[q]}
-                              | ({"walkers.stop_at_onset": True} if BODY_RAMP_STOP[q] else {})),
+                              | ({"walkers.stop_at_onset": True}
+                                 if BODY_RAMP_STOP[q] and not is_walker(name) else {})),
                 series=["envelope", "crowd_size"], series_step=1.0)
             for name in everyone for s in seeds]
         if ctx.cache_dir is not None and not ctx.quick:  # each run resumable from its own
