@@ -62,12 +62,13 @@ def physics_digest() -> str:
     """Hash of every source a sweep point's result depends on.
 
     The engines (analytic and MuJoCo), the walker models, the model files, the controller, gait,
-    parameters, measures and the point workers: a change to any of them recomputes cached points.
+    parameters, measures (and the onset rule) and the point workers: a change to any of them
+    recomputes cached points.
     """
     root = Path(__file__).resolve().parent.parent
     files = sorted([*root.glob("analytic/*.py"), *root.glob("mujoco/*.py"),
                     *root.glob("analysis/*.py"), *root.glob("walkers/*.py"),
-                    root / "controller.py", root / "gait.py",
+                    root / "controller.py", root / "gait.py", root / "onset.py",
                     root / "params.py", root / "units.py", root / "experiments" / "workers.py"])
     models = sorted(root.parent.glob("models/*.xml")) or sorted(root.glob("models/*.xml"))
     digest = hashlib.sha256()
