@@ -61,7 +61,8 @@ RULES: list[tuple[str, str, str]] = [
      "one experiment on its full grids (sweeps of many long runs); the experiments' --quick "
      "paths are run by tests/test_reproduce.py and `mjbridge reproduce all --quick`"),
     (r"^python scripts/span_onsets\.py$", EXCLUDED, "every span and model: ~30 min on 2 cores"),
-    (r"^python scripts/body_rows\.py \w[\w-]* --columns ramp$", EXCLUDED,
+    (r"^MJBRIDGE_MAX_RUN_SECONDS=\d+ python scripts/body_rows\.py \w[\w-]* --columns ramp$",
+     EXCLUDED,
      "a body's row on Arup's whole ramp (individual walkers on MuJoCo): hours per seed; the "
      "stop at the onset it uses is tested in tests/test_stop_at_onset.py"),
     (r"^python-block .*register\(BodyModel\(", EXCLUDED,

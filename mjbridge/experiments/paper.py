@@ -29,6 +29,7 @@ from mjbridge.experiments.workers import (
     floquet_point,
     simulate_point,
 )
+from mjbridge.limits import check_run
 from mjbridge.params import SPEED_RELATIONS, Gains, Scenario, SurfaceParams
 from mjbridge.presets import preset
 
@@ -1027,6 +1028,8 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                                  if BODY_RAMP_STOP[q] and not is_walker(name) else {})),
                 series=["envelope", "crowd_size"], series_step=1.0)
             for name in everyone for s in seeds]
+        for pt in ramp_points:  # a run over the limits is refused here, not recorded as failed
+            check_run(Scenario.from_dict(pt["scenario"]))
         if ctx.cache_dir is not None and not ctx.quick:  # each run resumable from its own
             for pt in ramp_points:
                 pt["checkpoint"] = str(ramp_checkpoint(ctx.cache_dir, pt))
