@@ -216,3 +216,45 @@ def test_stop_at_onset_must_be_a_boolean_and_is_left_out_when_off():
     assert "stop_at_onset" not in Scenario().to_dict()["walkers"]
     on = Scenario.from_dict({"walkers": {"ramp": [2, 2, 5], "stop_at_onset": True}})
     assert json.loads(on.to_json())["walkers"]["stop_at_onset"] is True
+
+
+def test_a_sweep_point_with_a_checkpoint_resumes_from_it(tmp_path, monkeypatch):
+    """The bodies table's ramp points (``simulate_point`` with ``checkpoint``): a point stopped
+    by a signal leaves its checkpoint, the next call resumes from it (not from the start) and
+    returns the uninterrupted point's numbers; the checkpoint is then removed."""
+    from mjbridge import checkpoint
+    from mjbridge.experiments.workers import simulate_point
+
+    sc = light(20.0, (3, 1, 200.0), 500.0, **{"walkers.stop_at_onset": True})
+    ck = tmp_path / "store" / "ramp.npz"
+    point = {"scenario": sc.to_dict(), "series": ["envelope", "crowd_size"], "series_step": 1.0}
+    whole = simulate_point(point)
+    saves = []
+
+    def stop_at_300(self, held, kind, t, wall, arrays):
+        if t >= 300.0:
+            self.save(kind, t, wall, arrays())
+            saves.append(t)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(checkpoint.Session, "pause_point", stop_at_300)
+    with pytest.raises(KeyboardInterrupt):
+        simulate_point({**point, "checkpoint": str(ck)})
+    monkeypatch.undo()
+    assert ck.is_file() and saves
+    resumed_from = []
+    real = checkpoint.Session.loaded
+
+    def loaded(self, kind):
+        got = real(self, kind)
+        resumed_from.append(got.t)
+        return got
+
+    monkeypatch.setattr(checkpoint.Session, "loaded", loaded)
+    again = simulate_point({**point, "checkpoint": str(ck)})
+    assert resumed_from == saves[:1]
+    assert not ck.exists()
+    for key in ("onset_time", "onset_pedestrians", "end_time", "stop_reason", "series",
+                "fallen", "bridge_rms"):
+        assert again[key] == whole[key], key
+    assert whole["stop_reason"] == rule.ONSET_FOUND
