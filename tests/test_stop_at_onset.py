@@ -150,12 +150,18 @@ def test_a_stop_at_onset_run_resumes_bit_for_bit(tmp_path, monkeypatch):
     assert resumed.stop_reason == whole.stop_reason == rule.ONSET_FOUND
 
 
-def test_mujoco_ramp_stopped_at_its_onset_has_the_whole_runs_onset():
-    """MuJoCo engine, point-mass walkers rebuilt at each arrival and fall: the stopped run
-    pauses at the confirming sample and ends there; prefix and onset are the whole run's."""
+@pytest.mark.parametrize("coupling", ["exact", "deferred"])
+def test_mujoco_ramp_stopped_at_its_onset_has_the_whole_runs_onset(coupling):
+    """MuJoCo engine, point-mass walkers rebuilt at each arrival and fall, each deck's events
+    exact or deferred (a walker re-integrated alone on rigid ground, where the run's stop rule
+    has no deck): the stopped run pauses at the confirming sample and ends there; prefix and
+    onset are the whole run's."""
+    from mjbridge.mujoco.individual import simulate_individual
+
     sc = light(20.0, (3, 1, 200.0), 460.0, **{"run.engine": "mujoco"})
-    whole = simulate(sc)
-    stopped = simulate(sc.with_updates({"walkers.stop_at_onset": True}))
+    whole = simulate_individual(sc, coupling=coupling)
+    stopped = simulate_individual(sc.with_updates({"walkers.stop_at_onset": True}),
+                                  coupling=coupling)
     at = sustained_at(whole)
     assert at is not None and stopped.t.size == at + 1
     assert stopped.end_time == pytest.approx(whole.t[at], abs=1e-9)

@@ -146,7 +146,8 @@ class Alone:
     """
 
     def __init__(self, scenario, model: CrowdModel):
-        sc = scenario.with_updates({"surface.kind": "ground"})
+        # the walker alone on rigid ground: the run's own stop rule has no deck there
+        sc = scenario.with_updates({"surface.kind": "ground", "walkers.stop_at_onset": False})
         one = CrowdModel(mass=model.mass[:1].copy(), line_x=model.line_x[:1].copy(),
                          gait=model.gait[:1].copy(), surf=surface_vector(sc), ctrl=model.ctrl,
                          gaits=[model.gaits[0]])
