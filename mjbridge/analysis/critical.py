@@ -66,11 +66,11 @@ METHODS = ("damping", "floquet", "simulation")
 DAMPING_AMPLITUDE = 0.0025
 MASS_ITERATIONS = 3
 UNIT_TOL = 1e-6  # |mu| above 1 + UNIT_TOL is unstable (a neutral multiplier stays below)
-SEED_DISPLACEMENT = 1e-4  # smallest deck seed of the simulation method [l0] (0.1 mm, MODEL.md)
-SEED_ABOVE_NOISE = 10.0  # the seed stands this far above the walkers' own forcing level
-NOISE_FLOOR = 2.0  # the fit keeps the samples this far above the walkers' own level
+SEED_DISPLACEMENT = 1e-4  # the simulation method's deck seed [l0] (0.1 mm, MODEL.md)
+# the fit keeps the difference above this fraction of the seed: six decades above round-off
+DIFFERENCE_FLOOR = 1e-6
 SETTLE_PERIODS = 10.0  # deck periods before the fit starts (the walkers' transient)
-LINEAR_CAP = 1e-2  # above it the response is no longer linear [l0] (1 cm; regimes saturate there)
+LINEAR_CAP = 1e-2  # above it a perturbation is no longer linear [l0] (1 cm; regimes saturate)
 MAX_WALKERS = 100_000  # bracketing stops here: no such crowd fits a footbridge mode
 
 
@@ -264,15 +264,19 @@ def by_floquet(model: WalkerModel, scenario: Scenario, deck: BridgeParams,
 # --------------------------------------------------------------------------- simulation
 @dataclass(frozen=True)
 class Growth:
-    """The fitted exponential rate of the deck's response to its seed.
+    """The fitted exponential rate of a deck perturbation (module docstring, ``simulation``).
 
     Attributes:
-        rate: sigma [1/time unit] (+inf when a walker fell).
+        rate: sigma of the difference's envelope [1/time unit] (+inf when a walker fell in
+            either run, or the difference left the linear range before the fit began).
         stderr: its least-squares standard error [1/time unit].
         samples: samples in the fit.
         fell: whether a walker fell in either run.
-        seed: the seeded run's X(0) [l0] (0: the run from rest was fitted).
-        level: the envelope the walkers alone drive [l0].
+        seed: the seeded run's X(0) [l0].
+        level: the forced response: the largest envelope of the run from rest after
+            ``SETTLE_PERIODS`` deck periods [l0] (0 where the walkers' forcing cancels at rest).
+        fit: the fit's first and last sample times [time units].
+        difference: the difference's envelope at those two times [l0].
     """
 
     rate: float
@@ -281,17 +285,25 @@ class Growth:
     fell: bool
     seed: float = math.nan
     level: float = math.nan
+    fit: tuple[float, float] | None = None
+    difference: tuple[float, float] | None = None
 
     @property
     def grows(self) -> bool:
-        """Whether the deck's response grows (a fall counts as growth)."""
+        """Whether the perturbation grows (a fall counts as growth)."""
         return self.fell or self.rate > 0.0
 
 
 def growth_rate(model: WalkerModel, scenario: Scenario, deck: BridgeParams, n: int, *,
                 per_walker: bool = False) -> Growth:
-    """sigma of ``n`` walkers of ``scenario`` on ``deck`` (module docstring, ``simulation``);
-    ``per_walker``: each walker its own group (``crowd.groups = n``), else the scenario's P."""
+    """sigma of ``n`` walkers of ``scenario`` on ``deck``: the growth of the difference between
+    the run seeded with ``X(0) = SEED_DISPLACEMENT`` and the same run from rest (module
+    docstring, ``simulation``); ``per_walker``: each walker its own group
+    (``crowd.groups = n``), else the scenario's P.
+
+    Raises:
+        ScenarioError: the runs are too short to fit, or their samples differ.
+    """
     def run(x0):
         bridge = BridgeParams(mass=deck.mass, damping=deck.damping, stiffness=deck.stiffness,
                               initial_displacement=x0, initial_velocity=0.0)
@@ -303,35 +315,29 @@ def growth_rate(model: WalkerModel, scenario: Scenario, deck: BridgeParams, n: i
 
     omega = 2.0 * math.pi * deck.natural_frequency
     settle = SETTLE_PERIODS / deck.natural_frequency
-
-    def amplitude(r):
-        return r.t, np.sqrt(r.bridge_x ** 2 + (r.bridge_v / omega) ** 2)
-
+    seed = SEED_DISPLACEMENT
     rest = run(0.0)
     if rest.fell:
-        return Growth(math.inf, 0.0, 0, True)
-    t, a = amplitude(rest)
-    after = a[t >= settle]
+        return Growth(math.inf, 0.0, 0, True, seed)
+    t = rest.t
+    forced = np.sqrt(rest.bridge_x ** 2 + (rest.bridge_v / omega) ** 2)
+    after = forced[t >= settle]
     level = float(after.max()) if after.size else 0.0
-    if level * SEED_ABOVE_NOISE >= LINEAR_CAP:  # the walkers alone drive the deck far
-        # their driven level has settled by the second half (a climb to it is not growth)
-        band = (t >= max(settle, 0.5 * t[-1])) & (a > 0.0) & (a < LINEAR_CAP)
-        seed = 0.0
-        if np.count_nonzero(band) < 3:  # beyond the linear range throughout: it grew
-            return Growth(math.inf, 0.0, 0, False, seed, level)
-    else:
-        seed = max(SEED_DISPLACEMENT, SEED_ABOVE_NOISE * level)
-        seeded = run(seed)
-        if seeded.fell:
-            return Growth(math.inf, 0.0, 0, True)
-        t, a = amplitude(seeded)
-        inside = (a > NOISE_FLOOR * level) & (a < LINEAR_CAP)
-        band = np.zeros(t.shape, bool)
-        start = int(np.searchsorted(t, settle))
-        leave = np.flatnonzero(~inside[start:])
-        stop = start + (int(leave[0]) if leave.size else t.size - start)
-        band[start:stop] = True
-    tt, y = t[band], np.log(a[band])
+    seeded = run(seed)
+    if seeded.fell:
+        return Growth(math.inf, 0.0, 0, True, seed, level)
+    if seeded.t.shape != t.shape or not np.array_equal(seeded.t, t):
+        raise ScenarioError("the seeded run and the run from rest have different samples: "
+                            "the difference of the two cannot be formed")
+    d = np.sqrt((seeded.bridge_x - rest.bridge_x) ** 2
+                + ((seeded.bridge_v - rest.bridge_v) / omega) ** 2)
+    start = int(np.searchsorted(t, settle))
+    if start < t.size and d[start] >= LINEAR_CAP:  # beyond the linear range already: it grew
+        return Growth(math.inf, 0.0, 0, False, seed, level)
+    inside = (d > DIFFERENCE_FLOOR * seed) & (d < LINEAR_CAP)
+    leave = np.flatnonzero(~inside[start:])
+    stop = start + (int(leave[0]) if leave.size else t.size - start)
+    tt, y = t[start:stop], np.log(d[start:stop])
     if tt.size < 3:
         raise ScenarioError(f"the run is too short to fit the deck's growth ({tt.size} samples "
                             "in the fit): give a longer run.duration")
@@ -340,7 +346,8 @@ def growth_rate(model: WalkerModel, scenario: Scenario, deck: BridgeParams, n: i
     rate = float(np.dot(tm, y - y.mean()) / sxx)
     resid = y - y.mean() - rate * tm
     stderr = float(math.sqrt(np.dot(resid, resid) / max(tt.size - 2, 1) / sxx))
-    return Growth(rate, stderr, int(tt.size), False, seed, level)
+    return Growth(rate, stderr, int(tt.size), False, seed, level,
+                  (float(tt[0]), float(tt[-1])), (float(d[start]), float(d[stop - 1])))
 
 
 def by_simulation(model: WalkerModel, scenario: Scenario, deck: BridgeParams, *,
@@ -373,10 +380,14 @@ def by_simulation(model: WalkerModel, scenario: Scenario, deck: BridgeParams, *,
     def details(**extra):
         return {"growth": {str(n): {"rate": _finite(g.rate), "stderr": _finite(g.stderr),
                                     "fell": g.fell, "seed": _finite(g.seed),
-                                    "level": _finite(g.level), "samples": g.samples}
+                                    "level": _finite(g.level), "samples": g.samples,
+                                    "fit": None if g.fit is None else list(g.fit),
+                                    "difference": None if g.difference is None
+                                    else list(g.difference)}
                            for n, g in sorted(seen.items())},
-                "seed_displacement": SEED_DISPLACEMENT, "seed_above_noise": SEED_ABOVE_NOISE,
-                "noise_floor": NOISE_FLOOR, "settle_periods": SETTLE_PERIODS,
+                "fitted": "the envelope of the seeded run minus the run from rest",
+                "seed_displacement": SEED_DISPLACEMENT, "difference_floor": DIFFERENCE_FLOOR,
+                "settle_periods": SETTLE_PERIODS,
                 "linear_cap": LINEAR_CAP, "resolution": resolution,
                 "duration": scenario.run.duration, "seed": scenario.crowd.seed,
                 "groups": "N" if per_walker else scenario.crowd.groups, **extra}
@@ -410,11 +421,6 @@ def by_simulation(model: WalkerModel, scenario: Scenario, deck: BridgeParams, *,
             hi = mid
         else:
             lo = mid
-    if seen[lo].seed == 0.0 and math.isfinite(seen[lo].rate):
-        # below the threshold the walkers alone drove the deck beyond the seed's range: a
-        # stationary driven level and a slow growth cannot be told apart (few phase oscillators)
-        return Critical(None, None, "simulation", model.name, deck,
-                        details=details(noise_driven=True, stable_below=lo, grows_at=hi))
     err, linear = float(hi - lo), None
     ns = np.array([k for k, g in seen.items() if math.isfinite(g.rate) and not g.fell
                    and hi / 1.5 <= k <= hi * 1.5], float)
