@@ -241,11 +241,7 @@ def _cmd_critical(args) -> int:
     how = {"damping": "from the damping per walker", "simulation": "by simulation",
            "floquet": f"from the Floquet multipliers ({res.phases} phases)"}[res.method]
     if res.n_crit is None:
-        if res.details.get("noise_driven"):
-            why = (f"not resolved: the walkers alone drive the deck beyond the seed's range at "
-                   f"N = {res.details['stable_below']} (their own fluctuations hide the growth "
-                   "from a seed); use --method damping")
-        elif res.method == "damping":
+        if res.method == "damping":
             why = "the walkers damp the deck"
         else:
             why = f"stable up to {cr.MAX_WALKERS} walkers"

@@ -2,20 +2,25 @@
 
 Physics checks: the critical crowd from the damping per walker agrees with the one found by
 simulation within their stated errors; the Floquet threshold of walkers all in step agrees with
-simulation of a crowd all in step; N_crit scales with the deck damping as N = B / (-c) says.
+simulation of a crowd all in step; N_crit scales with the deck damping as N = B / (-c) says; the
+simulation method fits the perturbation of the driven motion (the seeded run minus the run from
+rest), so a crowd that drives the deck to a large steady response on a stable orbit is not
+called growth, and its rate is the Floquet map's.
 """
 
 import json
 import math
 
+import numpy as np
 import pytest
 
 from mjbridge import units, walkers
 from mjbridge.analysis import critical as cr
 from mjbridge.cli import main
+from mjbridge.engines import simulate
 from mjbridge.errors import ScenarioError
 from mjbridge.experiments.declarative import load_spec, run_file
-from mjbridge.params import ENGINES, Scenario
+from mjbridge.params import ENGINES, BridgeParams, Scenario, SurfaceParams
 from mjbridge.presets import preset
 from mjbridge.walkers.base import PHASES
 
@@ -180,21 +185,96 @@ def test_growth_rate_is_linear_in_the_crowd_near_threshold():
 @pytest.mark.parametrize("name", [n for n in walkers.names() if n != "biped"])
 def test_by_damping_and_by_simulation_agree_for_every_rival_model(name):
     """Both from finite crowds drawn from the model's spreads: the simulated damping (its
-    run-length error) against the smallest growing crowd of individual walkers, or the
-    simulation says that the walkers' own forcing hides the growth (phase oscillators at the
-    Millennium crowd sizes: 30 N each with random phases drive the deck to millimetres)."""
+    run-length error) against the smallest crowd of individual walkers whose deck perturbation
+    grows (their own forcing, e.g. phase oscillators driving the deck to millimetres, is in
+    both runs and cancels in the difference fitted)."""
     model = walkers.get(name)
     deck = cr.millennium_deck()
     sc = preset("paper").with_updates({"walker.model": name, "run.duration": 1000.0})
     d = cr.by_damping(model, sc, deck, method="simulation")
     s = cr.by_simulation(model, sc.with_updates({"run.duration": 800.0}), deck, guess=d.n_crit,
                          per_walker=True)
-    if s.n_crit is None:  # the walkers' own forcing hides the growth: said, not a number
-        g = s.details["growth"][str(s.details["stable_below"])]
-        assert s.details["noise_driven"] and g["seed"] == 0.0
-        assert g["level"] * cr.SEED_ABOVE_NOISE >= cr.LINEAR_CAP
-        return
+    assert d.n_crit is not None and s.n_crit is not None, (d, s)
     assert abs(d.n_crit - s.n_crit) <= d.error + s.error, (d, s)
+
+
+# Hof's walkers with their lateral gait at the deck's own frequency, all in one group in step,
+# the mean walker: their gait force (the +-b_min foot margin) is at the deck's resonance, so
+# from rest they drive it to millimetres (N = 10: 5.0 mm, 50 times the seed) and beyond the
+# linear cap (N = 30: 6 cm), while the deck with its walkers is linear with the footfalls on a
+# clock: the Floquet map over a step (tau = 1 / (2 f_p)) is exact (matrix exponentials), its
+# largest multiplier 0.9837 at N = 10 and 0.9977 at 30 (stable; it crosses 1 at N = 34).
+def _resonant_hof():
+    deck = cr.millennium_deck()
+    sc = preset("paper").with_updates({
+        "walker.model": "hof", "walker.lateral_frequency": deck.natural_frequency,
+        "walker.phases": "in-step", "walker.identical": True, "run.duration": 400.0})
+    return walkers.get("hof"), sc, deck
+
+
+def _fit_of_the_run_from_rest(sc, deck, n):
+    """What the method fitted before it took the difference: where the walkers alone drove the
+    deck past LINEAR_CAP / 10 (the seed standing 10 times above their level would leave the
+    linear range), the run from rest itself, ln of its envelope over its second half (after
+    the settling time) below the cap; a band left empty was growth. Returns sigma (+inf for
+    the empty band) and the level."""
+    bridge = BridgeParams(mass=deck.mass, damping=deck.damping, stiffness=deck.stiffness,
+                          initial_displacement=0.0, initial_velocity=0.0)
+    r = simulate(sc.replace(surface=SurfaceParams(kind="bridge", bridge=bridge)).with_updates(
+        {"crowd.pedestrians": float(n)}))
+    omega = 2.0 * math.pi * deck.natural_frequency
+    a = np.hypot(r.bridge_x, r.bridge_v / omega)
+    settle = cr.SETTLE_PERIODS / deck.natural_frequency
+    level = float(a[r.t >= settle].max())
+    assert 10.0 * level >= cr.LINEAR_CAP  # the old method's branch that fitted this run
+    band = (r.t >= max(settle, 0.5 * r.t[-1])) & (a < cr.LINEAR_CAP)
+    if np.count_nonzero(band) < 3:
+        return math.inf, level
+    return float(np.polyfit(r.t[band], np.log(a[band]), 1)[0]), level
+
+
+def test_a_driven_deck_on_a_stable_orbit_is_not_called_growth():
+    """The resonant Hof crowd (above) from rest climbs to its driven level: fitting that run,
+    as the method did, calls it growth (N = 10: +4.5e-4 per time unit; N = 30: beyond the cap).
+    The seeded run minus the run from rest is the deck's free response (the system is linear):
+    it decays at the Floquet rate ln|mu| / tau. Tolerance 10 %: the fitted envelope of the free
+    response and the map's multiplier agree to 4 % at N = 10 (the loaded deck's ellipse in
+    (X, Xdot/omega) and the walkers' own modes in the first settling periods); at N = 30 the
+    rate is a tenth as large and only its sign is asserted."""
+    model, sc, deck = _resonant_hof()
+    tau = 0.5 / sc.walker.params.lateral_frequency
+    for n in (10, 30):
+        old, level = _fit_of_the_run_from_rest(sc, deck, n)
+        assert old > 0.0, (n, old)  # the driven climb, read as growth
+        g = cr.growth_rate(model, sc, deck, n)
+        assert g.level == pytest.approx(level, rel=1e-12)  # the forced response, kept
+        mu = cr.max_multiplier(model, sc, deck, n, "in-step")
+        assert mu < 1.0 and not g.grows, (n, g, mu)
+        if n == 10:
+            assert g.rate == pytest.approx(math.log(mu) / tau, rel=0.1), (g, mu)
+            assert g.level > 10.0 * g.seed  # driven far above the seed, which is not needed
+
+
+def test_simulation_threshold_of_the_resonant_crowd_is_the_floquet_one():
+    """The same crowd's smallest growing N agrees with the map's threshold (34) within the
+    stated errors, where the run from rest alone grows from the smallest crowd on (N = 5)."""
+    model, sc, deck = _resonant_hof()
+    f = cr.by_floquet(model, sc, deck, "in-step")
+    s = cr.by_simulation(model, sc, deck, guess=f.n_crit)
+    assert abs(f.n_crit - s.n_crit) <= f.error + s.error, (f, s)
+    g = s.details["growth"][str(int(s.n_crit))]
+    assert g["level"] > cr.LINEAR_CAP and g["difference"][1] < cr.LINEAR_CAP
+    assert s.details["fitted"].startswith("the envelope of the seeded run minus")
+
+
+def test_growth_rate_is_deterministic():
+    """The same walkers (each its own, drawn from the spreads at random phases), seed and deck
+    give the same perturbation, bit for bit."""
+    model, sc, deck = _resonant_hof()
+    sc = sc.with_updates({"walker.identical": False, "walker.phases": "random",
+                          "crowd.seed": 3})
+    a, b = (cr.growth_rate(model, sc, deck, 20, per_walker=True) for _ in range(2))
+    assert a == b and math.isfinite(a.rate)
 
 
 # --------------------------------------------------------------------------- --walker elsewhere

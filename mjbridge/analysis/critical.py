@@ -23,25 +23,37 @@ Three methods, each through the walker-model interface only (:mod:`mjbridge.walk
     size: a fold, or the orbit meeting a fall), n counts as unstable too: the in-step crowd
     walks stably below it and not at it; ``details["ends"]`` says which of the two it was.
 ``simulation``
-    The smallest N whose coupled run grows, by bracketing and bisection on N. Growth: first the
-    walkers alone, on the deck from rest: their own forcing (step forces, finite-crowd
-    fluctuations) drives it to an envelope level ``L``, the largest after ``SETTLE_PERIODS`` deck
-    periods. Then the same walkers (same scenario and seed) with the deck released from
-    ``X(0) = s``, ``s = max(SEED_DISPLACEMENT, SEED_ABOVE_NOISE L)``: the envelope
-    ``A(t) = sqrt(X^2 + (Xdot/omega)^2)`` is fitted by least squares, ``ln A = a + sigma t``, over
-    the samples after ``SETTLE_PERIODS`` deck periods while ``NOISE_FLOOR L < A < LINEAR_CAP``
-    (above the walkers' own level, in the linear range; the fit stops where A first leaves that
-    band). The run grows when ``sigma > 0``; a walker's fall counts as growth and is recorded.
-    When the walkers alone drive the deck beyond ``LINEAR_CAP / SEED_ABOVE_NOISE`` the run from
-    rest is the one fitted, over its second half (its climb to the driven level is not growth)
-    and below the cap. Resolution: the final bracket ``n_crit - n_below``
-    (``resolution``, default 1 walker); the stated error is the larger of it and the scatter of
-    sigma about a straight line in N (the runs within a factor 1.5 of ``n_crit``; the fits'
-    standard errors where larger) carried to N through that line's slope (its root is
-    ``n_linear``). Where the walkers alone drive the deck beyond the seed's range at the largest
-    stable N (a crowd whose own fluctuations rival its coherent feedback, e.g. a few hundred
-    phase oscillators), a stationary driven level and a slow growth cannot be told apart: no
-    N is returned (``n_crit`` None, ``details["noise_driven"]``).
+    The smallest N at which a small deck perturbation of the walkers' coupled run grows, by
+    bracketing and bisection on N. Two runs of the same walkers (scenario, crowd seed,
+    timestep, engine, duration): one with the deck at rest, one with it released from
+    ``X(0) = SEED_DISPLACEMENT``; nothing else differs. Their difference
+    ``D(t) = sqrt(dX^2 + (dXdot/omega)^2)`` (``dX``, ``dXdot``: seeded minus rest) is what is
+    fitted. For a linear deck and walkers it is exactly the deck's free response, whatever the
+    walkers' own forcing (step forces, a swaying body, finite-crowd fluctuations) does to the
+    run from rest; for nonlinear walkers it is the evolution of a perturbation of the driven
+    motion, the simulation's counterpart of the Floquet multiplier. The fit is least squares of
+    ``ln D = a + sigma t`` over the samples after ``SETTLE_PERIODS`` deck periods (the walkers'
+    transient response to the seed) up to where D first leaves
+    ``DIFFERENCE_FLOOR s < D < LINEAR_CAP``: below, the difference would approach its round-off
+    (double precision of states of order 1, MuJoCo's event times located to 1e-12), six decades
+    under the seed; above, the perturbation is no longer small. The run grows when
+    ``sigma > 0`` (a difference beyond ``LINEAR_CAP`` when the fit would start counts as
+    growth); a walker's fall in either run counts as growth and is recorded. The forced
+    response, the largest envelope ``sqrt(X^2 + (Xdot/omega)^2)`` of the run from rest after
+    the settling time, is kept beside the growth (``level``) with the fit's window and the
+    difference at its ends, so both can be read. The seed need not stand above the forced
+    response (the difference removes it); it stays small against the driven motion's own
+    scale, as the linearisation needs. A crowd that walks on an autonomous gait (the biped and
+    its bodies: steps on guards, not on a clock) has a neutral direction, a shift of its gait
+    in time, which neither grows nor decays: where the driven response is large and the rest
+    of the perturbation decays fast, D levels off near the seed's projection on it instead of
+    falling to round-off (400 `pelvis` walkers in step: D settles at 1.0e-4 from a 1e-4
+    seed, the fit from the settling time gives sigma = -5.6e-4), and sigma then says little more
+    than that the perturbation does not grow. Resolution: the final bracket
+    ``n_crit - n_below`` (``resolution``, default 1 walker); the stated error is the larger of
+    it and the scatter of sigma about a straight line in N (the runs within a factor 1.5 of
+    ``n_crit``; the fits' standard errors where larger) carried to N through that line's slope
+    (its root is ``n_linear``).
 
 SI at the edges (:func:`deck_from_si`, :meth:`Critical.to_dict`), mjbridge units inside.
 """

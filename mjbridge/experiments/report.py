@@ -96,8 +96,6 @@ def models_rows(m: dict) -> list[tuple]:
         def shown(c):
             if c.get("n_crit") is not None:
                 return f"{_f(c['n_crit'], 4)} ± {_f(c.get('error'), 2)}"
-            if (c.get("details") or {}).get("noise_driven"):
-                return "not resolved (the walkers' own forcing hides the growth)"
             return c.get("error") or "none"
 
         crit = "; ".join(f"{lab} {shown(c)}" for lab, c in md["critical"].items())
@@ -125,8 +123,8 @@ BODY_TABLE_CLAIM = ("(beyond the paper) richer bodies on the Millennium deck: da
 
 
 def _crit_cell(c: dict | None) -> str:
-    """One N_crit cell: the number and its error, or the outcome (a fall, none, not resolved,
-    or the message the method stopped with)."""
+    """One N_crit cell: the number and its error, or the outcome (a fall, none, or the
+    message the method stopped with)."""
     if c is None:
         return "-"
     if c.get("n_crit") is not None:
@@ -138,9 +136,6 @@ def _crit_cell(c: dict | None) -> str:
         return text
     if c.get("fell"):
         return "falls (no damping measured)"
-    det = c.get("details") or {}
-    if det.get("noise_driven"):
-        return "not resolved (the walkers' own forcing hides the growth)"
     if isinstance(c.get("error"), str):  # the method stopped with this message
         return f"no result: {c['error']}"
     return "none (the walkers damp the deck)" if c.get("method") == "damping" else "none"
