@@ -201,7 +201,7 @@ def test_by_damping_and_by_simulation_agree_for_every_rival_model(name):
 # Hof's walkers with their lateral gait at the deck's own frequency, all in one group in step,
 # the mean walker: their gait force (the +-b_min foot margin) is at the deck's resonance, so
 # from rest they drive it to millimetres (N = 10: 5.0 mm, 50 times the seed) and beyond the
-# linear cap (N = 30: 6 cm), while the deck with its walkers is linear with the footfalls on a
+# linear cap (N = 30: 4.4 cm), while the deck with its walkers is linear with the footfalls on a
 # clock: the Floquet map over a step (tau = 1 / (2 f_p)) is exact (matrix exponentials), its
 # largest multiplier 0.9837 at N = 10 and 0.9977 at 30 (stable; it crosses 1 at N = 34).
 def _resonant_hof():
@@ -235,7 +235,7 @@ def _fit_of_the_run_from_rest(sc, deck, n):
 
 def test_a_driven_deck_on_a_stable_orbit_is_not_called_growth():
     """The resonant Hof crowd (above) from rest climbs to its driven level: fitting that run,
-    as the method did, calls it growth (N = 10: +4.5e-4 per time unit; N = 30: beyond the cap).
+    as the method did, calls it growth (N = 10: +4.4e-4 per time unit; N = 30: beyond the cap).
     The seeded run minus the run from rest is the deck's free response (the system is linear):
     it decays at the Floquet rate ln|mu| / tau. Tolerance 10 %: the fitted envelope of the free
     response and the map's multiplier agree to 4 % at N = 10 (the loaded deck's ellipse in
@@ -257,7 +257,8 @@ def test_a_driven_deck_on_a_stable_orbit_is_not_called_growth():
 
 def test_simulation_threshold_of_the_resonant_crowd_is_the_floquet_one():
     """The same crowd's smallest growing N agrees with the map's threshold (34) within the
-    stated errors, where the run from rest alone grows from the smallest crowd on (N = 5)."""
+    stated errors, where the run from rest alone climbs at N = 5 already (its fit: +2.8e-4
+    per time unit at N = 5, +4.4e-4 at 10, beyond the cap at 30)."""
     model, sc, deck = _resonant_hof()
     f = cr.by_floquet(model, sc, deck, "in-step")
     s = cr.by_simulation(model, sc, deck, guess=f.n_crit)
