@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from mjbridge import units
 from mjbridge.files import write_text
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
@@ -186,6 +187,13 @@ def bodies_table_lines(bd: dict) -> list[str]:
     dk = fx["deck"]
     f_deck = dk["frequency_hz"]
     rp = fx["ramp"]
+    # the simulation method's seed, where every row's column fitted the difference of two runs
+    sims = [((r.get("critical") or {}).get("simulation") or {}).get("details") or {}
+            for r in t["rows"].values()]
+    seeds = {d.get("seed_displacement") for d in sims if d.get("fitted")}
+    seeded = (f"the growth of the deck's difference between a run seeded with "
+              f"{_f(1000 * units.to_si(min(seeds), 'length'))} mm and the same run from rest; "
+              if len(seeds) == 1 and all(d.get("fitted") for d in sims) else "")
     lines = [BODIES_SECTION, "",
              "Every registered body model (the biped on the MuJoCo engine) and the "
              f"`{fx['walker']}`"
@@ -197,10 +205,10 @@ def bodies_table_lines(bd: dict) -> list[str]:
              "units, the last 200 measured (error: the change when that window is halved), "
              "seed 0; N_crit by damping (B / -c, corrected for the added mass), by the in-step "
              "Floquet map (all walkers in one biped; error 1 walker), and by simulation "
-             f"({fx['critical_groups']} identical groups for a body, each walker its own for a "
-             f"walker model; {fx['critical_duration']:g} time units per run, final bracket "
-             f"{fx['critical_resolution']} walkers); ramp: {_f(rp['start'])} individual walkers "
-             f"and {_f(rp['add'])} more every {_f(rp['every'])} time units for "
+             f"({seeded}{fx['critical_groups']} identical groups for a body, each walker its "
+             f"own for a walker model; {fx['critical_duration']:g} time units per run, final "
+             f"bracket {fx['critical_resolution']} walkers); ramp: {_f(rp['start'])} "
+             f"individual walkers and {_f(rp['add'])} more every {_f(rp['every'])} time units for "
              f"{_f(rp['duration'])}, seeds {', '.join(str(s) for s in rp['seeds'])}; RMS at "
              f"N = {fx['rms_N']} from the bridge sweep (P = {bd['groups']}, "
              f"{_f(bd['duration'])} time units); cost: {fx['cost']} (P groups from the bridge "
