@@ -48,12 +48,13 @@ Three methods, each through the walker-model interface only (:mod:`mjbridge.walk
     in time, which neither grows nor decays: where the driven response is large and the rest
     of the perturbation decays fast, D levels off near the seed's projection on it instead of
     falling to round-off (400 `pelvis` walkers in step: D settles at 1.0e-4 from a 1e-4
-    seed, the fit from the settling time gives sigma = -5.6e-4), and sigma then says little more
-    than that the perturbation does not grow. Resolution: the final bracket
-    ``n_crit - n_below`` (``resolution``, default 1 walker); the stated error is the larger of
-    it and the scatter of sigma about a straight line in N (the runs within a factor 1.5 of
-    ``n_crit``; the fits' standard errors where larger) carried to N through that line's slope
-    (its root is ``n_linear``).
+    seed; the fit from the settling time gives sigma = -5.6e-4, from D's fall to that level,
+    and the second half alone +8e-6). Near such a plateau sigma's sign is weak evidence; the
+    Floquet map, whose section removes the time shift, is the sharper test there.
+    Resolution: the final bracket ``n_crit - n_below`` (``resolution``, default 1 walker); the
+    stated error is the larger of it and the scatter of sigma about a straight line in N (the
+    runs within a factor 1.5 of ``n_crit``; the fits' standard errors where larger) carried to
+    N through that line's slope (its root is ``n_linear``).
 
 SI at the edges (:func:`deck_from_si`, :meth:`Critical.to_dict`), mjbridge units inside.
 """
