@@ -553,7 +553,7 @@ def test_stopped_mujoco_lateral_run_resumes_bit_for_bit(tmp_path):
     """hof's walkers arriving on a heavy deck on the MuJoCo engine: stopped by SIGINT, then
     resumed in a fresh process (its freshly compiled model's feet, leg targets and warm start
     from the checkpoint)."""
-    args = [*HEAVY, *MUJOCO_LATERAL, "hof", "--ramp", "4,1,5", "--duration", "8"]
+    args = [*HEAVY, *MUJOCO_LATERAL, "hof", "--ramp", "4,1,5", "--duration", "24"]
     stop_and_resume(tmp_path, args, signal.SIGINT, heavy_scenario(args))
 
 
