@@ -185,8 +185,9 @@ def test_growth_rate_is_linear_in_the_crowd_near_threshold():
 # below their damping N_crit (154.2 +- 12.5): their growth rates are not monotone in N (-0.0012 at
 # 115, +0.0018 at 116, +0.00027 at 121), each N drawing a new crowd whose perturbation along the
 # common phase is neutral. A measured disagreement, kept visible until it is explained.
-PHASE_SIMULATION = pytest.mark.xfail(strict=True, raises=AssertionError, reason="phase: simulation 116 +- 11 against "
-                                     "damping 154.2 +- 12.5 (non-monotone rates in N)")
+PHASE_SIMULATION = pytest.mark.xfail(
+    strict=True, raises=AssertionError,
+    reason="phase: simulation 116 +- 11 against damping 154.2 +- 12.5 (non-monotone rates in N)")
 
 
 @pytest.mark.slow
