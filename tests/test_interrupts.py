@@ -42,6 +42,22 @@ from mjbridge.result import Result
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
+def pause_once_past(monkeypatch, t_stop: float, saves: list | None = None) -> None:
+    """Make the first checkpoint pause at or after ``t_stop`` save and raise KeyboardInterrupt,
+    as SIGINT would there (each saved time appended to ``saves``); undo with
+    ``monkeypatch.undo()``."""
+    from mjbridge import checkpoint
+
+    def stop(self, held, kind, t, wall, arrays):
+        if t >= t_stop:
+            self.save(kind, t, wall, arrays())
+            if saves is not None:
+                saves.append(t)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(checkpoint.Session, "pause_point", stop)
+
+
 def assert_same(a: Result, b: Result) -> None:
     """Every array, the falls, the end and the counters of two results are identical."""
     for name in Result.member_names():
@@ -304,12 +320,7 @@ def test_a_crossing_stopped_after_crossings_and_a_fall_resumes_bit_for_bit(
     sc = heavy_scenario(["--span", "millennium-north", *args])
     ck = tmp_path / "c.npz"
 
-    def stop_at_400(self, held, kind, t, wall, arrays):
-        if t >= 400.0:
-            self.save(kind, t, wall, arrays())
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(checkpoint.Session, "pause_point", stop_at_400)
+    pause_once_past(monkeypatch, 400.0)
     with checkpoint.session(sc, ck, math.inf, None), pytest.raises(KeyboardInterrupt):
         simulate(sc)
     monkeypatch.undo()

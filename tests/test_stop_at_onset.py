@@ -128,17 +128,11 @@ def test_a_stop_at_onset_run_resumes_bit_for_bit(tmp_path, monkeypatch):
     resumed: the same result as the uninterrupted run, array for array, stopped at the same
     sample for the same reason."""
     from mjbridge import checkpoint
-    from tests.test_interrupts import assert_same
+    from tests.test_interrupts import assert_same, pause_once_past
 
     sc = light(20.0, (3, 1, 200.0), 500.0, **{"walkers.stop_at_onset": True})
     ck = tmp_path / "c.npz"
-
-    def stop_at_300(self, held, kind, t, wall, arrays):
-        if t >= 300.0:
-            self.save(kind, t, wall, arrays())
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(checkpoint.Session, "pause_point", stop_at_300)
+    pause_once_past(monkeypatch, 300.0)
     with checkpoint.session(sc, ck, math.inf, None), pytest.raises(KeyboardInterrupt):
         simulate(sc)
     monkeypatch.undo()
@@ -230,20 +224,14 @@ def test_a_sweep_point_with_a_checkpoint_resumes_from_it(tmp_path, monkeypatch):
     returns the uninterrupted point's numbers; the checkpoint is then removed."""
     from mjbridge import checkpoint
     from mjbridge.experiments.workers import simulate_point
+    from tests.test_interrupts import pause_once_past
 
     sc = light(20.0, (3, 1, 200.0), 500.0, **{"walkers.stop_at_onset": True})
     ck = tmp_path / "store" / "ramp.npz"
     point = {"scenario": sc.to_dict(), "series": ["envelope", "crowd_size"], "series_step": 1.0}
     whole = simulate_point(point)
     saves = []
-
-    def stop_at_300(self, held, kind, t, wall, arrays):
-        if t >= 300.0:
-            self.save(kind, t, wall, arrays())
-            saves.append(t)
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(checkpoint.Session, "pause_point", stop_at_300)
+    pause_once_past(monkeypatch, 300.0, saves)
     with pytest.raises(KeyboardInterrupt):
         simulate_point({**point, "checkpoint": str(ck)})
     monkeypatch.undo()
