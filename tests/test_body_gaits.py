@@ -123,3 +123,20 @@ def test_a_jointed_walker_newton_cannot_start_is_continued_from_its_neighbours()
     assert g.residual <= SHOOTING_TOL
     r = shooting._residual("jointed", f, v, h)(_unknowns(g))
     assert np.abs(r).max() <= SHOOTING_TOL
+
+
+@pytest.mark.slow
+def test_a_middle_walker_newton_falls_from_is_solved_from_its_solved_neighbour():
+    """The middle walker starts the continuation. At f = 0.59942 (the middle of the 40 jointed
+    walkers of seed 1, drawn for Arup's ramp) Newton from the point-mass gait takes a step the
+    biped falls in, so nothing is continued from it. It is then solved by Newton from its
+    nearest solved neighbour's gait, to the shooting tolerance and periodic; so are the
+    others."""
+    h, f = 0.01, 0.5994202817564309
+    with pytest.raises(MjbridgeError, match="fell"):
+        body_gait("jointed", f, 0.3, h)
+    walkers = ((0.59, 0.3), (f, 0.3), (0.605, 0.3))
+    for (fw, v), g in zip(walkers, body_gaits("jointed", walkers, h), strict=True):
+        assert g.residual <= SHOOTING_TOL
+        r = shooting._residual("jointed", fw, v, h)(_unknowns(g))
+        assert np.abs(r).max() <= SHOOTING_TOL

@@ -218,9 +218,10 @@ def _residual(body: str, f: float, v: float, h: float):
     return residual
 
 
-def _newton(body: str, f: float, v: float, h: float
+def _newton(body: str, f: float, v: float, h: float, start: np.ndarray | None = None
             ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray | None]:
-    """Damped Newton with a central finite-difference Jacobian from the point-mass gait.
+    """Damped Newton with a central finite-difference Jacobian from the point-mass gait (or
+    from the unknowns ``start``, a neighbouring walker's gait).
 
     Returns:
         ``(x, r, iterations, jacobian)``: the unknowns, their residual, the iterations and
@@ -235,6 +236,8 @@ def _newton(body: str, f: float, v: float, h: float
     names = tuple(spec.runtime.internal_names) if spec.sways else ()
     x = np.zeros(2 + (2 + len(names) if spec.sways else 0))
     x[0], x[1] = g.midstance_speed, g.push_off
+    if start is not None:
+        x = np.array(start, dtype=float)
     residual = _residual(body, f, v, h)
     r = residual(x)
     it = 0
@@ -354,8 +357,9 @@ def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
     the last solved walker's Jacobian, its first guess the straight line through the last two
     solved gaits (else the last one's). Each gait meets the same tolerance as Newton's,
     ``max |r| <= SHOOTING_TOL``; a walker Broyden does not solve is solved by Newton from the
-    point-mass gait as alone. The result depends only on ``walkers`` (one run's walkers always
-    get the same gaits).
+    point-mass gait as alone, and one that Newton does not solve from there either (a guess it
+    falls from) by Newton from the nearest solved walker's gait. The result depends only on
+    ``walkers`` (one run's walkers always get the same gaits).
 
     Raises:
         MjbridgeError: the error :func:`body_gait` raises for the first walker in ``walkers``
@@ -392,10 +396,39 @@ def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
     up, jac = sweep(distinct[mid:], [], None)
     # down from the middle: its Jacobian, the line through the first two gaits above
     sweep(distinct[mid - 1::-1], up[:2][::-1], jac)
+    # A walker Newton could not solve from the point-mass gait (it may be the middle one,
+    # which starts the continuation): Newton again from the nearest solved walker's gait,
+    # the nearest first, until a pass solves none.
+    retried = True
+    while retried and errors and found:
+        retried = False
+        for key in sorted(errors, key=lambda k: _gap(k, found, scale)):
+            near = min(found, key=lambda s: float(np.abs((np.array(s) - key) * scale).max()))
+            try:
+                x, r, it, _ = _newton(body, *key, h, start=_unknowns_of(found[near]))
+            except MjbridgeError:
+                continue
+            found[key] = _gait(body, *key, h, x, r, it)
+            del errors[key]
+            retried = True
     for key in walkers:
         if key in errors:
             raise errors[key]
     return tuple(found[key] for key in walkers)
+
+
+def _gap(key: tuple[float, float], found: dict, scale: np.ndarray) -> float:
+    """The scaled distance from walker ``key`` to the nearest solved one."""
+    return min(float(np.abs((np.array(s) - key) * scale).max()) for s in found)
+
+
+def _unknowns_of(g: BodyGait) -> np.ndarray:
+    """The shooting unknowns of a solved gait (V_mid, I, and a swaying body's lateral and
+    internal mid-stance state)."""
+    if not g.internal_names:
+        return np.array([g.midstance_speed, g.push_off])
+    return np.array([g.midstance_speed, g.push_off, g.midstance_x, g.midstance_xd,
+                     *g.internal])
 
 
 def _gaits_of(scenario: Scenario, model: CrowdModel) -> tuple[BodyGait, ...]:
