@@ -45,7 +45,7 @@ from mjbridge.analysis.modes import mode_summary
 from mjbridge.engines import ENGINES, check_checkpoints, simulate
 from mjbridge.errors import MjbridgeError, ScenarioError
 from mjbridge.experiments.declarative import add_parsers as add_sweep_parsers
-from mjbridge.experiments.report import update_bodies, write
+from mjbridge.experiments.report import UPDATES, write
 from mjbridge.files import check_folder, check_output
 from mjbridge.files import json_safe as _json_safe
 from mjbridge.limits import bipeds, check_jobs, check_run
@@ -393,9 +393,13 @@ def _cmd_reproduce(args) -> int:
     check_folder(args.out, what="--out")
     if args.report is not None:
         check_output(args.report, (".md",), "report", option="--report")
-        if args.names == ["bodies"] and not args.report.is_file():
+        in_place = len(args.names) == 1 and args.names[0] in UPDATES
+        if in_place and not args.report.is_file():
             raise MjbridgeError(f"--report {args.report}: no report to update (`mjbridge "
                                 "reproduce all --report` writes one)")
+        if not in_place and args.names != ["all"]:
+            raise MjbridgeError("--report needs `mjbridge reproduce all` (it reads every result) "
+                                f"or one of {', '.join(sorted(UPDATES))} (it updates its rows)")
     if args.list or not args.names:
         for name in experiments.names():
             print(f"{name:10s} {experiments.describe(name)}")
@@ -410,14 +414,11 @@ def _cmd_reproduce(args) -> int:
         report[name] = head
         if not args.json:
             print(f"{name}: {json.dumps(head)}")
-    if args.report is not None and args.names == ["bodies"]:  # its rows and section in place
-        update_bodies(args.out, args.report)
+    if args.report is not None and args.names != ["all"]:  # its rows (and section) in place
+        UPDATES[args.names[0]](args.out, args.report)
         if not args.json:
-            print(f"updated the bodies' rows and section of {args.report}")
+            print(f"updated the {args.names[0]} rows of {args.report}")
     elif args.report is not None:
-        if args.names != ["all"]:
-            raise MjbridgeError("--report needs `mjbridge reproduce all` (it reads every result) "
-                                "or `mjbridge reproduce bodies` (it updates the bodies' rows)")
         figures = Path(args.out)
         try:
             figures = figures.resolve().relative_to(args.report.resolve().parent)
@@ -469,7 +470,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
     rep.add_argument("--json", action="store_true", help="print one JSON object")
     rep.add_argument("--no-progress", action="store_true", help="no progress bars")
-    rep.add_argument("--report", type=Path, help="write the reproduction report (with `all`)")
+    rep.add_argument("--report", type=Path, help="write the reproduction report (with `all`), "
+                     "or update one experiment's rows in it (bodies, models)")
     rep.add_argument("--preset", default="paper", help="base parameter set (default paper)")
     rep.set_defaults(func=_cmd_reproduce)
 

@@ -320,6 +320,14 @@ def test_reproduce_report_path_checked(tmp_path, capsys):
                  capsys.readouterr().err, "is a file")
     assert_clean(main(["reproduce", "all", "--out", str(tmp_path), "--report",
                        str(tmp_path / "r.txt")]), capsys.readouterr().err, "--report")
+    # an experiment whose rows are not updated in place, or a report that is not there yet,
+    # is refused before anything runs
+    report = tmp_path / "r.md"
+    assert_clean(main(["reproduce", "fig2e", "--out", str(tmp_path), "--report", str(report)]),
+                 capsys.readouterr().err, "--report needs")
+    assert_clean(main(["reproduce", "models", "--out", str(tmp_path), "--report", str(report)]),
+                 capsys.readouterr().err, "no report to update")
+    assert not any(tmp_path.glob("*.json"))
 
 
 def test_internal_error_is_one_line_and_a_traceback_file(monkeypatch, capsys):

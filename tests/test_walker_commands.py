@@ -372,6 +372,46 @@ def test_models_report_verdict_needs_two_methods_not_two_damping_numbers():
     assert _agree({**both, "simulation": {"n_crit": 150.0, "error": 2.0}}) is True
 
 
+def _models_json(n_sim: float) -> dict:
+    """A reproduce-models result of one model whose simulation N_crit is ``n_sim``."""
+    fixed = {"deck": {"mass_kg": 1.13e5, "frequency_hz": 1.03, "damping_ratio": 0.00752},
+             "damping_amplitude_m": 0.0025, "damping_duration": 1000.0,
+             "crowd_sizes": [25, 400], "crowd_duration": 1500.0, "seed": 0}
+    model = {"damping": {"simulation": [{"frequency_hz": 1.03, "damping_ns_per_m": -77.0,
+                                         "error_ns_per_m": 5.5, "added_mass_kg": 2.1}]},
+             "critical": {"damping (simulation)": {"n_crit": 154.2, "error": 12.5},
+                          "simulation": {"n_crit": n_sim, "error": 11.0}},
+             "onset_N": 100, "N": [25, 400], "rms_m": [0.0, 0.116],
+             "order_parameter": [0.1, 0.969]}
+    return {"fixed": fixed, "models": {"phase": model}, "headline": {}}
+
+
+def test_reproduce_models_report_updates_its_rows_in_place(tmp_path):
+    """`reproduce models --report R` rewrites the models' rows and notes of R from models.json
+    (the verdict with them) and leaves every other line as it was."""
+    from mjbridge.experiments.report import update_models
+
+    claim = "(walker models) phase: damping and critical crowd on the Millennium deck"
+    keep = ["# R", "", "| claim | paper | mjbridge | command | figure | verdict |",
+            "|---|---|---|---|---|---|", "| other | 1 | 1 | `x` | [a.png](d/a.png) | **partly** |",
+            f"| {claim} | - | stale | `mjbridge reproduce models` | [models.png](d/models.png) "
+            "| **partly** |", "", "## Notes on each verdict", "", "- **other** (partly): kept",
+            f"- **{claim}** (partly): stale", ""]
+    report = tmp_path / "R.md"
+    report.write_text("\n".join(keep))
+    for n_sim, verdict in ((116.0, "**partly**"), (150.0, "**reproduced**")):
+        (tmp_path / "models.json").write_text(json.dumps(_models_json(n_sim)))
+        update_models(tmp_path, report)
+        lines = report.read_text().split("\n")
+        assert len(lines) == len(keep)
+        assert [ln for ln in lines if ln and ln in keep and "stale" not in ln] == [
+            ln for ln in keep if ln and "stale" not in ln]
+        row = next(ln for ln in lines if ln.startswith(f"| {claim} |"))
+        assert f"simulation {n_sim:g} ± 11" in row and row.endswith(f"| {verdict} |")
+        assert "](d/models.png)" in row  # the figures' folder the report already used
+        assert any(ln.startswith(f"- **{claim}** ({verdict.strip('*')}):") for ln in lines)
+
+
 # --------------------------------------------------------------------------- critical per mode
 def test_critical_per_mode_of_a_span_is_the_damping_weighted_by_the_mode_shape(capsys):
     """hof's closed-form damping c at NL1's frequency: walkers standing at mid-span see

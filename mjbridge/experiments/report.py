@@ -992,16 +992,38 @@ def update_bodies(folder: str | Path, path: str | Path) -> Path:
     bd = _load(folder, "bodies")
     if "comparison" not in bd:
         raise ValueError(f"{folder / 'bodies.json'}: no comparison table")
-    figs = "docs/reproduction"
-    mine = [i for i, ln in enumerate(lines) if "| `mjbridge reproduce bodies` |" in ln]
-    if mine:
-        figs = lines[mine[0]].split("](")[1].rsplit("/", 1)[0]
-    for row in (bodies_row(bd), bodies_table_row(bd)):
+    _put_rows(lines, [bodies_row(bd), bodies_table_row(bd)], "| `mjbridge reproduce bodies`")
+    _put_section(lines, BODIES_SECTION, bodies_table_lines(bd))
+    return write_text(path, "\n".join(lines))
+
+
+def update_models(folder: str | Path, path: str | Path) -> Path:
+    """Rewrite the walker models' rows and their notes in the report at ``path`` from
+    ``folder/models.json`` (after ``mjbridge reproduce models``), leaving every other line as
+    it is; a row not there yet is added after the last ``reproduce models`` row (or at the end
+    of the table)."""
+    folder, path = Path(folder), Path(path)
+    lines = path.read_text(encoding="utf-8").split("\n")
+    _put_rows(lines, models_rows(_load(folder, "models")), "| `mjbridge reproduce models`")
+    return write_text(path, "\n".join(lines))
+
+
+# The experiments whose rows ``mjbridge reproduce NAME --report R`` rewrites in place.
+UPDATES = {"bodies": update_bodies, "models": update_models}
+
+
+def _put_rows(lines: list[str], rows: list[tuple], marker: str) -> None:
+    """Replace each of ``rows``' table line and note in ``lines`` (the report), or add it: a
+    row after the last line holding ``marker`` (its command cell) or at the end of the table,
+    a note after the notes' heading. Figures keep the folder the report's rows already use."""
+    mine = [i for i, ln in enumerate(lines) if marker in ln]
+    figs = lines[mine[0]].split("](")[1].rsplit("/", 1)[0] if mine else "docs/reproduction"
+    for row in rows:
         at = [i for i, ln in enumerate(lines) if ln.startswith(f"| {row[0]} |")]
         if len(at) == 1:
             lines[at[0]] = table_line(row, figs)
         else:
-            mine = [i for i, ln in enumerate(lines) if "| `mjbridge reproduce bodies` |" in ln]
+            mine = [i for i, ln in enumerate(lines) if marker in ln]
             table = [i for i, ln in enumerate(lines) if ln.startswith("| ")]
             lines.insert((mine[-1] if mine else table[-1]) + 1, table_line(row, figs))
         notes = [i for i, ln in enumerate(lines) if ln.startswith(f"- **{row[0]}** (")]
@@ -1012,8 +1034,6 @@ def update_bodies(folder: str | Path, path: str | Path) -> Path:
                     if ln.startswith("- **(beyond the paper) the same threshold behaviour")]
             head = lines.index("## Notes on each verdict")
             lines.insert((prev[0] if prev else head + 1) + 1, note_line(row))
-    _put_section(lines, BODIES_SECTION, bodies_table_lines(bd))
-    return write_text(path, "\n".join(lines))
 
 
 def _put_section(lines: list[str], heading: str, section: list[str],
