@@ -342,7 +342,7 @@ def _candidate(j, s_lo, t0, h, Y, lam0, lam1, foot, plan, armed, t_hs, gait,
         best = 0.0
         kind = EV_FALL_HEIGHT
     elif g1 <= 0.0:
-        best = _root(GK_HEIGHT, j, 0.0, 1.0, g0, g1, t0, h, Y, foot, plan, gait,
+        best = _root(np.int64(GK_HEIGHT), j, 0.0, 1.0, g0, g1, t0, h, Y, foot, plan, gait,
                      surf, ctrl)
         kind = EV_FALL_HEIGHT
     if lam0[j] < 0.0:
@@ -359,7 +359,7 @@ def _candidate(j, s_lo, t0, h, Y, lam0, lam1, foot, plan, armed, t_hs, gait,
         g0 = midstance_guard(Y[0, b + 1], foot[j, 1])
         g1 = midstance_guard(Y[2, b + 1], foot[j, 1])
         if g0 <= 0.0 < g1:
-            s = 0.0 if g0 == 0.0 else _root(GK_MID, j, 0.0, 1.0, g0, g1, t0, h, Y, foot, plan,
+            s = 0.0 if g0 == 0.0 else _root(np.int64(GK_MID), j, 0.0, 1.0, g0, g1, t0, h, Y, foot, plan,
                                            gait, surf, ctrl)
             if s < best:
                 best = s
@@ -373,7 +373,7 @@ def _candidate(j, s_lo, t0, h, Y, lam0, lam1, foot, plan, armed, t_hs, gait,
             if ga <= 0.0:
                 s = s_lo
             elif gb <= 0.0:
-                s = _root(GK_GEOM, j, s_lo, 1.0, ga, gb, t0, h, Y, foot, plan,
+                s = _root(np.int64(GK_GEOM), j, s_lo, 1.0, ga, gb, t0, h, Y, foot, plan,
                           gait, surf, ctrl)
         elif end == END_DURATION:
             t_end = t_hs[j] + gait[j, G_TIME]
@@ -389,7 +389,7 @@ def _candidate(j, s_lo, t0, h, Y, lam0, lam1, foot, plan, armed, t_hs, gait,
             if ga >= 0.0:
                 s = s_lo
             elif gb >= 0.0:
-                s = _root(GK_FORWARD, j, s_lo, 1.0, ga, gb, t0, h, Y, foot, plan,
+                s = _root(np.int64(GK_FORWARD), j, s_lo, 1.0, ga, gb, t0, h, Y, foot, plan,
                           gait, surf, ctrl)
         if s < best:
             best = s
@@ -478,7 +478,7 @@ def advance(tstate, y, foot, plan, armed, t_hs, mass, line_x, gait, surf, ctrl, 
     records = np.empty((p, NFOOT))
     t0 = tstate[0]
     y0[:] = y
-    flow(t0, y0, foot, mass, surf, f0, lam0)
+    flow(t0, y0, foot, mass, surf, f0, lam0, None)
     ctr[CT_STATUS] = ST_RUNNING
     measure = ctrl[C_MEASURE]
     t_grid = t0 + h  # end of the current grid step
@@ -501,7 +501,7 @@ def advance(tstate, y, foot, plan, armed, t_hs, mass, line_x, gait, surf, ctrl, 
             break
         hs = min(t_grid, t_stop) - t0
         rk4(t0, y0, f0, hs, foot, mass, surf, y1, dy, k2, k3, k4, tmp, lamw)
-        flow(t0 + hs, y1, foot, mass, surf, f1, lam1)
+        flow(t0 + hs, y1, foot, mass, surf, f1, lam1, None)
         ctr[CT_RK4] += 1
         work += 2 * p  # the crowd's step and the scan of its guards
         for j in range(p):
@@ -513,14 +513,14 @@ def advance(tstate, y, foot, plan, armed, t_hs, mass, line_x, gait, surf, ctrl, 
             g0 = midstance_guard(y0[3], foot[0, 1])
             g1 = midstance_guard(y1[3], foot[0, 1])
             if g0 < 0.0 <= g1:
-                sec_s = _root(GK_MID, 0, 0.0, 1.0, g0, g1, t0, hs, Y, foot,
+                sec_s = _root(np.int64(GK_MID), np.int64(0), 0.0, 1.0, g0, g1, t0, hs, Y, foot,
                               plan, gait, surf, ctrl)
         restarted = False
         while True:
             # earliest pending event of the step
             best = sec_s
             kind = EV_SECTION if sec_s <= 1.0 else EV_NONE
-            who = 0
+            who = np.int64(0)  # (not a literal: one specialization of the calls below)
             for j in range(p):
                 if cand_s[j] < best or (cand_s[j] == best and cand_k[j] < kind):
                     best = cand_s[j]
@@ -571,7 +571,7 @@ def advance(tstate, y, foot, plan, armed, t_hs, mass, line_x, gait, surf, ctrl, 
                 ctr[CT_FALL_REASON] = FALL_HEIGHT if kind == EV_FALL_HEIGHT else FALL_TENSION
                 tstate[1] = te
             else:
-                ng = 0
+                ng = np.int64(0)
                 for j in range(p):
                     if cand_k[j] == EV_HEEL and abs(cand_s[j] - best) * hs <= SIMULTANEOUS:
                         group[ng] = j
@@ -612,7 +612,7 @@ def advance(tstate, y, foot, plan, armed, t_hs, mass, line_x, gait, surf, ctrl, 
             t0 = te
             y0[:] = ye
             if ctr[CT_STATUS] == ST_RUNNING:
-                flow(t0, y0, foot, mass, surf, f0, lam0)
+                flow(t0, y0, foot, mass, surf, f0, lam0, None)
             restarted = True
             clean = True  # a fresh call from (t0, y) computes this same flow
             break
