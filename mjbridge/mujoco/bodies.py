@@ -151,6 +151,11 @@ class BodyRuntime:
         """Biped ``j`` of a freshly loaded crowd continues as the biped :meth:`keep` read
         (before the engine writes that biped's MuJoCo joints back)."""
 
+    def take_figures(self, other: BodyRuntime) -> None:
+        """Fold into this runtime's figures (:meth:`stats`) those ``other`` (the runtime of a
+        walker's one-walker model, :mod:`mjbridge.mujoco.deferred`) counted over the events it
+        handled for this crowd; nothing where the crowd's own steps count them all."""
+
 
 @dataclass(frozen=True)
 class BodyModel:

@@ -708,6 +708,9 @@ class JointedRuntime(BodyRuntime):
     def stats(self) -> dict:
         return {"landing_error": self.landing_error}
 
+    def take_figures(self, other: BodyRuntime) -> None:
+        self.landing_error = max(self.landing_error, other.landing_error)
+
 
 JOINTED_MODEL = register(BodyModel(
     name="jointed",

@@ -472,6 +472,9 @@ class LegsRuntime(BodyRuntime):
     def stats(self) -> dict:
         return {"landing_error": self.landing_error}
 
+    def take_figures(self, other: BodyRuntime) -> None:
+        self.landing_error = max(self.landing_error, other.landing_error)
+
     def keep(self, j: int) -> dict:
         return {"stance": int(self.stance[j]), "lift_foot": self.lift_foot[j].copy(),
                 "t_plan": float(self.t_plan[j]), "was_armed": bool(self.was_armed[j])}

@@ -63,6 +63,7 @@ from mjbridge.mujoco import bodies as _bodies
 from mjbridge.mujoco import engine as eng
 from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco.build import build
+from mjbridge.mujoco.surface import SURFACE_BODY
 
 # From this many walkers on the deck on, individual walkers' events are deferred (``auto``).
 # Below it the exact handling (1 + 2.4 N h whole-crowd steps per grid step) costs about as much
@@ -81,11 +82,29 @@ def unfit(crowd: eng.Crowd) -> str:
     if sc.surface.kind != "bridge":
         return f"the {sc.surface.kind} is not the bridge"
     if sc.run.body != _bodies.POINT_MASS.name:
-        return f"the {sc.run.body} body is not the point-mass biped"
+        return _body_unfit(crowd)
     if not crowd.measure_mid:
         return "controller.measure_at is not midstance"
     if crowd.native is None or not crowd._compiled_heel or crowd.before_step is not None:
         return "the compiled step loop is not active"
+    return ""
+
+
+def _body_unfit(crowd: eng.Crowd) -> str:
+    """:func:`unfit` for a body model other than the point mass (:class:`BodyAlone`)."""
+    sc, rt = crowd.scenario, crowd.body_runtime
+    if not crowd.measure_mid:
+        return "controller.measure_at is not midstance"
+    if crowd.native is None or crowd.scan is not crowd.native.scan:
+        return "the compiled event search is not active"
+    if crowd.before_step is not None and crowd.before_step != rt.before_step:
+        return "a per-step hook other than the body model's is set"
+    if crowd.m.na or crowd.m.nmocap:
+        return (f"the {sc.run.body} body has actuator or mocap states, which a walker's "
+                "one-walker model is not given")
+    if _bodies.checkpointed(type(rt)) is None:
+        return (f"the {sc.run.body} body's runtime does not declare its state between steps, "
+                "which a walker carries into its one-walker model")
     return ""
 
 
@@ -102,8 +121,8 @@ def chosen(crowd: eng.Crowd, choice: str = "auto") -> bool:
         return False
     why = unfit(crowd)
     if choice == "deferred" and why:
-        raise MjbridgeError(f"deferred events need individual point-mass walkers on the bridge "
-                            f"with the compiled loop: {why}")
+        raise MjbridgeError(f"deferred events need individual walkers on the bridge with the "
+                            f"compiled loop: {why}")
     return not why and (choice == "deferred" or crowd.p >= DEFERRED_FROM)
 
 
@@ -135,6 +154,31 @@ class _AloneRunner(eng.Runner):
 
     def _log(self, records: np.ndarray) -> None:
         self.records.append(records.copy())
+
+
+class _BodyAloneRunner(_AloneRunner):
+    """:class:`_AloneRunner` of a body model's walker, which also sums the lateral jumps of
+    its centre of mass at its heel strikes (``jump``): a body that places its landing leg on
+    the foot by its joints (:meth:`.bodies.BodyRuntime.heel_strike`) moves its links, and so
+    its centre of mass, without a force, which the deck must not take as the walker's motion
+    (:meth:`Deferred.take`'s correction of the deck's position)."""
+
+    def __init__(self, crowd: eng.Crowd):
+        super().__init__(crowd)
+        self.jump = 0.0
+        self.root = int(crowd.cmj.root_body[0])
+
+    def _com_x(self) -> float:
+        m, d = self.c.m, self.c.d
+        mujoco.mj_kinematics(m, d)  # (a function of the positions alone: nothing else moves)
+        mujoco.mj_comPos(m, d)
+        return float(d.subtree_com[self.root, 0])
+
+    def _heel(self, group: list[int]) -> bool:
+        before = self._com_x()
+        fell = super()._heel(group)
+        self.jump += self._com_x() - before
+        return fell
 
 
 class Alone:
@@ -230,6 +274,207 @@ class Alone:
         return status, rows, a.counts["events"] - events
 
 
+def alone_for(scenario, model: CrowdModel):
+    """The one-walker models of a run's deferred events: :class:`Alone` (one, patched per
+    walker) for the point-mass biped, else :class:`BodyAlones` (one per walker)."""
+    if scenario.run.body == _bodies.POINT_MASS.name:
+        return Alone(scenario, model)
+    return BodyAlones(scenario)
+
+
+class _WalkerMap:
+    """Where walker ``j`` of a crowd keeps what its one-walker model is given and gives back:
+    its root slides and joints (:func:`.bodies.joint_layout`), its equalities (the leg's and
+    the body's pins), actuators and leg tendon, each as ``(crowd's, one-walker model's)``
+    index arrays."""
+
+    def __init__(self, c: eng.Crowd, j: int, a: eng.Crowd):
+        if c.joints.names != a.joints.names:
+            raise MjbridgeError("a walker and its one-walker model have different joints")
+        self.root_qpos = c.cmj.root_qpos[j], a.cmj.root_qpos[0]
+        self.root_dof = c.cmj.root_dof[j], a.cmj.root_dof[0]
+        self.qpos = c.joints.qpos[j], a.joints.qpos[0]
+        self.dof = c.joints.dof[j], a.joints.dof[0]
+        o = mujoco.mjtObj
+        pairs = {}
+        for obj, count in ((o.mjOBJ_EQUALITY, a.m.neq), (o.mjOBJ_ACTUATOR, a.m.nu),
+                           (o.mjOBJ_TENDON, a.m.ntendon)):
+            mine, theirs = [], []
+            for i in range(count):
+                name = mujoco.mj_id2name(a.m, obj, i) or ""
+                if not name.startswith("biped0/"):
+                    raise MjbridgeError(f"a one-walker model's element {name!r} is not its "
+                                        "walker's")
+                k = mujoco.mj_name2id(c.m, obj, f"biped{j}/{name[len('biped0/'):]}")
+                if k < 0:
+                    raise MjbridgeError(f"walker {j} has no {name[len('biped0/'):]!r}")
+                theirs.append(k)
+                mine.append(i)
+            pairs[obj] = (np.array(theirs, dtype=np.int64), np.array(mine, dtype=np.int64))
+        self.eq = pairs[o.mjOBJ_EQUALITY]
+        self.act = pairs[o.mjOBJ_ACTUATOR]
+        self.tendon = pairs[o.mjOBJ_TENDON]
+
+
+class BodyAlone:
+    """One walker of a body model re-integrated alone over a grid step (module docstring):
+    its own one-walker model on rigid ground (its drawn mass, walking line and nominal gait,
+    compiled once), in the deck's frame.
+
+    The frame's acceleration A acts on every body i of the walker as the force -m_i A at its
+    centre of mass: a uniform field, written as the lateral component -A of the model's
+    gravity (MuJoCo applies gravity to every body at its centre of mass), so that it turns the
+    body's internal joints too (a trunk's roll), not only its root. The constraint softness
+    that depends on the deck (MuJoCo's R ~ the inverse weight at qpos0: the leg tendon's,
+    whose foot is on the deck, and the deck body's in a pin's) is the crowd's, written at
+    every event.
+    """
+
+    def __init__(self, scenario, c: eng.Crowd, j: int, owner: BodyAlones):
+        self.owner = owner  # (which counts the steps)
+        sc = scenario.with_updates({"surface.kind": "ground", "walkers.stop_at_onset": False})
+        src = c.crowd
+        one = CrowdModel(mass=src.mass[j:j + 1].copy(), line_x=src.line_x[j:j + 1].copy(),
+                         gait=src.gait[j:j + 1].copy(), surf=surface_vector(sc), ctrl=src.ctrl,
+                         gaits=[src.gaits[j]])
+        if getattr(src, "body_gait_applied", False):  # (its nominal gait is not shot again)
+            one.body_gait_applied = True
+            if getattr(src, "lateral", None) is not None:
+                one.lateral = src.lateral[j:j + 1].copy()
+        self.crowd = _AloneCrowd(sc, one, build(sc, one))
+        self.runner = _BodyAloneRunner(self.crowd)
+        a = self.crowd
+        if a.m.na or a.m.nmocap:
+            raise MjbridgeError("a deferred event's walker has no actuator or mocap states")
+        self.surface = mujoco.mj_name2id(a.m, mujoco.mjtObj.mjOBJ_BODY, SURFACE_BODY)
+        self.leg = int(a.cmj.leg_tendon[0])
+        self.length0 = float(a.m.tendon_length0[self.leg])
+        self.root = int(a.cmj.root_body[0])
+
+    def run(self, c: eng.Crowd, j: int, walker: _WalkerMap, deck_body: int, t0: float,
+            t1: float, qpos0: np.ndarray, qvel0: np.ndarray,
+            frame: tuple[float, float, float, float]):
+        """Walker ``j`` of crowd ``c`` (its indices ``walker``; ``deck_body`` the crowd's deck)
+        from its state at ``t0`` (``qpos0``, ``qvel0``: the crowd's) to ``t1`` in the deck
+        frame ``frame`` (t0, X0, Xdot0, A), as :meth:`Alone.run`."""
+        a = self.crowd
+        m, d = a.m, a.d
+        _, x0, v0, acc = frame
+        # the deck's frame and the softness of the rows that touch the deck
+        m.opt.gravity[0] = -acc
+        m.tendon_invweight0[walker.tendon[1]] = c.m.tendon_invweight0[walker.tendon[0]]
+        m.body_invweight0[self.surface] = c.m.body_invweight0[deck_body]
+        # its state at t0 in the deck's frame (everything mj_step reads of the data, written:
+        # the walker's joints, controls, equality switches; no applied forces and a zero warm
+        # start, so that a run depends on its state alone)
+        d.time = t0
+        d.qacc_warmstart[:] = 0.0
+        d.qfrc_applied[:] = 0.0
+        d.xfrc_applied[:] = 0.0
+        (wq, aq), (wv, av) = walker.root_qpos, walker.root_dof
+        d.qpos[aq] = qpos0[wq]
+        d.qpos[aq[0]] -= x0
+        d.qvel[av] = qvel0[wv]
+        d.qvel[av[0]] -= v0
+        d.qpos[walker.qpos[1]] = qpos0[walker.qpos[0]]
+        d.qvel[walker.dof[1]] = qvel0[walker.dof[0]]
+        d.ctrl[walker.act[1]] = c.d.ctrl[walker.act[0]]
+        d.eq_active[walker.eq[1]] = c.d.eq_active[walker.eq[0]]
+        fx, fy = c.foot[j].tolist()
+        a.foot[0] = fx, fy
+        m.site_pos[a.cmj.foot_site[0]] = (fx, fy, 0.0)
+        a.plan[0] = c.plan[j]
+        a.armed[0] = c.armed[j]
+        a.t_hs[0] = c.t_hs[j]
+        a.extra_work[0] = c.extra_work[j]
+        a.held[0] = c.held[j] + float(c.m.tendon_length0[c.cmj.leg_tendon[j]]) - self.length0
+        a.body_runtime.resume(0, c.body_runtime.keep(j))
+        a.frame = frame
+        a.scan.fp[kn.FP_HAS_PREV] = 0.0
+        before = a.counts["mj_steps"] + a.counts["event_resteps"]
+        events = a.counts["events"]
+        r = self.runner
+        r.records = []
+        r.fall = None
+        r.jump = 0.0
+        status = r.advance(t1)
+        self.owner.steps += a.counts["mj_steps"] + a.counts["event_resteps"] - before
+        rows = np.concatenate(r.records) if r.records else np.zeros((0, core.NFOOT))
+        if abs(float(d.time) - t1) > 1e-12:
+            status = core.ST_FELL  # (it stopped early: the exact handling takes the step)
+        return status, rows, a.counts["events"] - events
+
+    def give_back(self, c: eng.Crowd, j: int, walker: _WalkerMap, x1: float,
+                  v1: float) -> tuple[float, float]:
+        """After :meth:`run`: walker ``j`` of ``c`` goes on from the one walker's state at
+        ``t1`` (the deck at ``x1``, ``v1``): its joints, its discrete state and its body
+        runtime's. Returns its lateral centre of mass there less the jumps of its landings
+        (:class:`_BodyAloneRunner`) and its lateral centre-of-mass velocity, earth frame.
+
+        A mid-stance is written back too, not only a heel strike: a body's flow depends on the
+        plan from the mid-stance on (its swing leg heads for the planned foot)."""
+        a = self.crowd
+        c.plan[j] = a.plan[0]
+        c.armed[j] = a.armed[0]
+        c.body_runtime.resume(j, a.body_runtime.keep(0))
+        c.body_runtime.take_figures(a.body_runtime)
+        m, d, cd = a.m, a.d, c.d
+        (wq, aq), (wv, av) = walker.root_qpos, walker.root_dof
+        cd.qpos[wq] = d.qpos[aq]
+        cd.qpos[wq[0]] += x1
+        cd.qvel[wv] = d.qvel[av]
+        cd.qvel[wv[0]] += v1
+        cd.qpos[walker.qpos[0]] = d.qpos[walker.qpos[1]]
+        cd.qvel[walker.dof[0]] = d.qvel[walker.dof[1]]
+        cd.ctrl[walker.act[0]] = d.ctrl[walker.act[1]]
+        cd.eq_active[walker.eq[0]] = d.eq_active[walker.eq[1]]
+        foot = a.foot[0]
+        c.foot[j] = foot
+        c.m.site_pos[c.cmj.foot_site[j]] = (float(foot[0]), float(foot[1]), 0.0)
+        c.held[j] = (float(a.held[0]) + self.length0
+                     - float(c.m.tendon_length0[c.cmj.leg_tendon[j]]))
+        c.t_hs[j] = a.t_hs[0]
+        c.extra_work[j] = a.extra_work[0]
+        # its centre of mass and momentum per unit mass (the subtree of its root)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        return (float(d.subtree_com[self.root, 0]) - self.runner.jump + x1,
+                float(d.subtree_linvel[self.root, 0]) + v1)
+
+
+class BodyAlones:
+    """The one-walker models (:class:`BodyAlone`) of a run's walkers of a body model, one per
+    walker, kept for the run: made for every walker of a deck when its crowd is (outside the
+    run loop, where a body's MuJoCo callback may be installed, which compiling must not meet),
+    keyed by what it is compiled from (mass, walking line, nominal gait)."""
+
+    def __init__(self, scenario):
+        self.scenario = scenario
+        self.models: dict[bytes, BodyAlone] = {}
+        self.steps = 0  # MuJoCo steps of the walkers alone (grid steps and re-steps)
+
+    @staticmethod
+    def key(c: eng.Crowd, j: int) -> bytes:
+        src = c.crowd
+        lateral = getattr(src, "lateral", None)
+        return b"".join((np.asarray(src.mass[j]).tobytes(), np.asarray(src.line_x[j]).tobytes(),
+                         np.asarray(src.gait[j]).tobytes(),
+                         b"" if lateral is None else np.asarray(lateral[j]).tobytes(),
+                         repr(src.gaits[j]).encode()))
+
+    def prepare(self, c: eng.Crowd) -> list[BodyAlone]:
+        """Each walker's one-walker model, in ``c``'s order (compiled where not yet)."""
+        out = []
+        for j in range(c.p):
+            key = self.key(c, j)
+            if key not in self.models:
+                self.models[key] = BodyAlone(self.scenario, c, j, self)
+            out.append(self.models[key])
+        return out
+
+
 class Deferred:
     """The deferred events of one crowd of individual walkers (module docstring).
 
@@ -238,9 +483,13 @@ class Deferred:
         alone: the run's :class:`Alone` (one per run: its model is compiled once).
     """
 
-    def __init__(self, crowd: eng.Crowd, alone: Alone):
+    def __init__(self, crowd: eng.Crowd, alone: Alone | BodyAlones):
         self.c = crowd
         self.alone = alone
+        # a body model's walkers: each its own one-walker model, and where it keeps them
+        self.walkers = alone.prepare(crowd) if isinstance(alone, BodyAlones) else None
+        self.maps: dict[int, _WalkerMap] = {}
+        self.deck_body = int(crowd.m.dof_bodyid[crowd.cmj.surface.dof])
         m, d = crowd.m, crowd.d
         self.xq, self.xv = int(crowd.cmj.surface.qpos), int(crowd.cmj.surface.dof)
         # the step-start buffer's layout (mjSTATE_FULLPHYSICS: time, qpos, qvel, ...), checked
@@ -267,6 +516,8 @@ class Deferred:
         if any(kind not in _KINDS for kind, *_ in cands):
             self.counts["exact_steps"] += 1
             return False
+        if self.walkers is not None:
+            return self._take_bodies(runner, cands, t0, hs)
         m, d = c.m, c.d
         s0 = c.state0
         qpos0 = s0[1:1 + self.nq]
@@ -332,5 +583,69 @@ class Deferred:
         pos = work > 0.0
         c.extra_work[c._owners[pos], 0] += work[pos]
         c.extra_work[c._owners[~pos], 1] += work[~pos]
+        c.scan.fp[kn.FP_HAS_PREV] = 0.0
+        return True
+
+    def _take_bodies(self, runner: eng.Runner, cands, t0: float, hs: float) -> bool:
+        """:meth:`take` for a body model: each walker on its own one-walker model
+        (:class:`BodyAlone`); the deck takes the change of each heel-striking walker's lateral
+        momentum and centre of mass (its root's subtree), then one projection of every leg
+        together with the body's extra rows (its pins: :meth:`.engine.Crowd.project`, the exact
+        heel strike's)."""
+        c = self.c
+        m, d = c.m, c.d
+        s0 = c.state0
+        qpos0 = s0[1:1 + self.nq]
+        qvel0 = s0[1 + self.nq:1 + self.nq + self.nv]
+        x0, v0 = float(qpos0[self.xq]), float(qvel0[self.xv])
+        x1, v1 = float(d.qpos[self.xq]), float(d.qvel[self.xv])
+        t1 = float(d.time)
+        frame = (t0, x0, v0, (v1 - v0) / hs)
+        done = []
+        n_events = 0
+        for j in sorted({j for _, j, *_ in cands}):
+            walker = self.maps.get(j)
+            alone = self.walkers[j]
+            if walker is None:
+                walker = self.maps[j] = _WalkerMap(c, j, alone.crowd)
+            status, rows, events = alone.run(c, j, walker, self.deck_body, t0, t1, qpos0,
+                                             qvel0, frame)
+            if status != core.ST_DONE or not events:
+                self.counts["exact_steps"] += 1
+                return False
+            n_events += events
+            done.append((j, walker, alone, rows))
+        # the heel-striking walkers' lateral centres of mass and momenta by the crowd's step
+        # (its kinematics and centre-of-mass velocities are the step end's)
+        mujoco.mj_subtreeVel(m, d)
+        root = c.cmj.root_body
+        old = {j: (float(d.subtree_com[root[j], 0]), float(d.subtree_linvel[root[j], 0]))
+               for j, _, _, _ in done}
+        dp = dx = 0.0
+        for j, walker, alone, rows in done:
+            com, vel = alone.give_back(c, j, walker, x1, v1)
+            mass = float(c.cmj.mass[j])
+            dx -= mass * (com - old[j][0])
+            dp -= mass * (vel - old[j][1])
+            if not rows.size:
+                continue
+            rows = rows.copy()
+            rows[:, core.F_BIPED] = j
+            runner._log(rows)
+        self.counts["deferred_steps"] += 1
+        self.counts["deferred_events"] += n_events
+        c.counts["events"] += n_events
+        d.qpos[self.xq] += dx / self.deck_mass
+        d.qvel[self.xv] += dp / self.deck_mass
+        # every leg's length rate and the body's pins projected once (the heel strike's map)
+        mujoco.mj_fwdPosition(m, d)
+        active = c.active_legs()
+        owner = (c._owners if active is c.all_legs
+                 else np.array([c.biped_of_tendon[int(t)] for t in active], dtype=np.int64))
+        impulse, rate = c.project(active)
+        work = 0.5 * impulse / c.cmj.mass[owner] * rate
+        pos = work > 0.0
+        c.extra_work[owner[pos], 0] += work[pos]
+        c.extra_work[owner[~pos], 1] += work[~pos]
         c.scan.fp[kn.FP_HAS_PREV] = 0.0
         return True

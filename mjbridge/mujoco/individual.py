@@ -314,7 +314,7 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
             crowd.resume(kept)  # the walkers who stay go on from their whole state
             if _deferred.chosen(crowd, coupling):
                 if alone is None:
-                    alone = _deferred.Alone(scenario, model)
+                    alone = _deferred.alone_for(scenario, model)
                 crowd.deferred = _deferred.Deferred(crowd, alone)
             rebuilds += 1
             rec = Recorder(scenario, len(ids))
@@ -592,7 +592,7 @@ def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, sta
     steps = loaded.array("out_steps", (sum(blocks), core.NFOOT))
     out.steps = list(np.split(steps, np.cumsum(blocks)[:-1])) if blocks else []
     crowd = eng.open_crowd(scenario, sub_model(model, ids), deck)
-    alone = None if alone_steps is None else _deferred.Alone(scenario, model)
+    alone = None if alone_steps is None else _deferred.alone_for(scenario, model)
     if alone is not None:
         alone.steps = alone_steps
     if _deferred.chosen(crowd, coupling) != (deferred is not None) or (
