@@ -15,10 +15,16 @@ Prints four tables:
    deferred from it on) and the part spent building the crowd, against bare ``mj_step`` calls
    of the same compiled crowd, as many as the run took (its grid steps, the remainder steps
    after events and the events' re-steps): how much of the cost is MuJoCo's stepping and how
-   much this engine's layer; and beside it the same run with every event exact.
+   much this engine's layer; and beside it the same run with every event exact;
+5. ``--only bodies``: for each body model (``--bodies``), the cost per walker per time unit of
+   N walkers on the deck from t = 0 (the same crowd, with one nominal gait: no spreads of
+   frequency or speed, so that its shooting is done once and cached), CPU seconds, every event
+   exact against every event deferred (:mod:`mjbridge.mujoco.deferred`), building and loading
+   the crowd left out, and the deferred run's one-walker models (compiled once per walker
+   for the run) shown apart, not in its cost.
 
-Usage: ``python benchmarks/bench_mujoco_individual.py [--repeat N] [--only sizes]
-[--sizes 10 20 ...] [--duration T]``.
+Usage: ``python benchmarks/bench_mujoco_individual.py [--repeat N] [--only sizes|bodies]
+[--sizes 10 20 ...] [--duration T] [--bodies legs pelvis jointed]``.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import time
 import mujoco
 import numpy as np
 
+from mjbridge import core
 from mjbridge.analytic.individual import simulate_individual
 from mjbridge.crowd import draw_walkers, initial_state
 from mjbridge.mujoco import engine as eng
@@ -165,13 +172,75 @@ def size_table(sizes: list[int], duration: float) -> None:
           f"(every event exact: {max(exact_costs) / min(exact_costs):.2f})")
 
 
+def body_table(body_names: list[str], sizes: list[int], duration: float) -> None:
+    """Table 5 (see the module docstring)."""
+    from bench_crowd import crowd
+
+    from mjbridge.mujoco import deferred
+
+    print(f"N individual walkers of each body on the bridge from t = 0 (deck scaled with N), "
+          f"{duration:g} time units, h = 0.01; CPU ms per walker per time unit, building and "
+          "loading the crowd left out")
+    print()
+    print("| body | N | footsteps | events per walker per time unit | exact [ms] "
+          "| deferred [ms] | exact / deferred | one-walker models [ms] | same footsteps "
+          "| max abs(X deferred - X exact) [l0] |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|")
+    prepare = deferred.BodyAlones.prepare
+    for body in body_names:
+        for n in sizes:
+            sc = crowd(n, duration).with_updates({
+                "run.engine": "mujoco", "run.body": body, "walkers.frequency_sd": 0.0,
+                "walkers.speed_sd": 0.0})
+            spent = [0.0]
+
+            def timed_prepare(self, c, spent=spent):
+                t0 = time.process_time()
+                try:
+                    return prepare(self, c)
+                finally:
+                    spent[0] += time.process_time() - t0
+
+            out = {}
+            for coupling in ("exact", "deferred"):
+                spent[0] = 0.0
+                deferred.BodyAlones.prepare = timed_prepare
+                try:
+                    t0 = time.process_time()
+                    res, built = _timed_run(sc, time.process_time, coupling=coupling)
+                    cpu = time.process_time() - t0 - built - spent[0]
+                finally:
+                    deferred.BodyAlones.prepare = prepare
+                if res.falls:
+                    raise SystemExit(f"{body}, N = {n}: a walker fell")
+                out[coupling] = res, cpu
+            (ex, cpu_ex), (de, cpu_de) = out["exact"], out["deferred"]
+            per = 1e3 / n / duration
+            same = (ex.footsteps.shape == de.footsteps.shape and np.array_equal(
+                ex.footsteps[:, core.F_BIPED], de.footsteps[:, core.F_BIPED]))
+            print(f"| `{body}` | {n} | {de.footsteps.shape[0]} "
+                  f"| {de.stats['events'] / n / duration:.2f} | {cpu_ex * per:.2f} "
+                  f"| {cpu_de * per:.2f} | {cpu_ex / cpu_de:.1f} | {spent[0] * per:.2f} "
+                  f"| {'yes' if same else 'no'} "
+                  f"| {np.abs(de.bridge_x - ex.bridge_x).max():.1e} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--only", choices=["sizes"], default=None)
+    ap.add_argument("--only", choices=["sizes", "bodies"], default=None)
+    ap.add_argument("--bodies", nargs="+", default=["legs", "pelvis", "jointed"])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 50, 100, 200, 400])
     ap.add_argument("--duration", type=float, default=5.0)
     args = ap.parse_args()
+    if args.only == "bodies":
+        for body in args.bodies:  # warm: numba, the library binding, the nominal gait
+            ind.simulate_individual(Scenario().with_updates({
+                "walkers.individual": True, "crowd.pedestrians": 2, "run.duration": 1.0,
+                "run.engine": "mujoco", "run.body": body, "walkers.frequency_sd": 0.0,
+                "walkers.speed_sd": 0.0}), coupling="deferred")
+        body_table(args.bodies, args.sizes, args.duration)
+        return
     if args.only == "sizes":
         ind.simulate_individual(_scenario((2, 1, 5), 10.0).with_updates({"run.engine": "mujoco"}))
         size_table(args.sizes, args.duration)

@@ -516,10 +516,16 @@ def pinned_leg_force(crowd, tendon_force: np.ndarray, pins) -> np.ndarray:
     total = np.array(tendon_force, dtype=float)
     rows = np.flatnonzero(d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
     ids = d.efc_id[rows]
+    # each equality's rows (a connect's three are consecutive), looked up once for all pins
+    neq = crowd.m.neq
+    count = np.bincount(ids, minlength=neq)
+    first = np.full(neq, -1, dtype=np.int64)
+    first[ids[::-1]] = rows[::-1]
+    three = np.arange(3)
     for j in range(crowd.p):
-        r = rows[ids == pins[j]]
-        if r.size != 3:
+        if count[pins[j]] != 3:
             continue
+        r = first[pins[j]] + three
         u = d.site_xpos[c.hip_site[j]] - d.site_xpos[c.foot_site[j]]
         total[j] += float(d.efc_force[r] @ u) / float(np.linalg.norm(u))
     return total
