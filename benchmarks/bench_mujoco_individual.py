@@ -172,6 +172,20 @@ def size_table(sizes: list[int], duration: float) -> None:
           f"(every event exact: {max(exact_costs) / min(exact_costs):.2f})")
 
 
+def _footstep_shift(a: np.ndarray, b: np.ndarray) -> float | None:
+    """The largest time difference between the same walker's footsteps in two runs (their
+    rows in time order), or None where some walker has different numbers of them (two
+    walkers' heel strikes a rounding apart may come in either order in the whole list)."""
+    worst = 0.0
+    for k in np.union1d(a[:, core.F_BIPED], b[:, core.F_BIPED]):
+        ta = a[a[:, core.F_BIPED] == k, core.F_TIME]
+        tb = b[b[:, core.F_BIPED] == k, core.F_TIME]
+        if ta.shape != tb.shape:
+            return None
+        worst = max(worst, float(np.abs(ta - tb).max(initial=0.0)))
+    return worst
+
+
 def body_table(body_names: list[str], sizes: list[int], duration: float) -> None:
     """Table 5 (see the module docstring)."""
     from bench_crowd import crowd
@@ -183,7 +197,8 @@ def body_table(body_names: list[str], sizes: list[int], duration: float) -> None
           "loading the crowd left out")
     print()
     print("| body | N | footsteps | events per walker per time unit | exact [ms] "
-          "| deferred [ms] | exact / deferred | one-walker models [ms] | same footsteps "
+          "| deferred [ms] | exact / deferred | one-walker models [ms] "
+          "| each walker's footsteps: max abs(t deferred - t exact) "
           "| max abs(X deferred - X exact) [l0] |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|---:|")
     prepare = deferred.BodyAlones.prepare
@@ -216,12 +231,11 @@ def body_table(body_names: list[str], sizes: list[int], duration: float) -> None
                 out[coupling] = res, cpu
             (ex, cpu_ex), (de, cpu_de) = out["exact"], out["deferred"]
             per = 1e3 / n / duration
-            same = (ex.footsteps.shape == de.footsteps.shape and np.array_equal(
-                ex.footsteps[:, core.F_BIPED], de.footsteps[:, core.F_BIPED]))
+            dt = _footstep_shift(ex.footsteps, de.footsteps)
             print(f"| `{body}` | {n} | {de.footsteps.shape[0]} "
                   f"| {de.stats['events'] / n / duration:.2f} | {cpu_ex * per:.2f} "
                   f"| {cpu_de * per:.2f} | {cpu_ex / cpu_de:.1f} | {spent[0] * per:.2f} "
-                  f"| {'yes' if same else 'no'} "
+                  f"| {'no' if dt is None else f'{dt:.1e}'} "
                   f"| {np.abs(de.bridge_x - ex.bridge_x).max():.1e} |", flush=True)
 
 

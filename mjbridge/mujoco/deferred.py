@@ -7,18 +7,15 @@ grid step (1.2 events per walker per time unit) and its cost per walker grows wi
 the analytic engine's individual walkers (:mod:`mjbridge.analytic.individual`), the whole crowd
 takes its grid step ``[t0, t1]`` once, and each walker whose guard crossed in it is handled alone:
 
-* **the event's walker is re-integrated alone**, on a one-walker MuJoCo model (:class:`Alone`:
-  the same biped, leg softness and compensation, on rigid ground) in the deck's frame: it starts
-  from its own state at ``t0`` (the step-start state the whole model saved), and the deck's
-  motion over the step is prescribed as constant acceleration ``A = (Xdot1 - Xdot0) / hs`` (the
-  frame's velocity is the deck's at both ends), felt as the force ``-m A`` on its lateral slide.
-  The engine's own exact machinery runs on it (:class:`.engine.Runner`: Hermite prediction,
-  Newton on re-steps of the one walker, the heel strike's push-off and projection, the
-  controller at mid-stance sensing the earth-frame body and deck), so the footstep is located
-  and applied as the exact handling does, at O(1) cost;
-* **a mid-stance** keeps the whole model's state (the old leg's flow, which the whole step
-  already integrated) and takes the plan; **a heel strike** writes the walker's state at ``t1``
-  (its new leg, the foot moved, the held length) back into the whole model;
+* **the event's walker is re-integrated alone**, on a one-walker MuJoCo model (the same body,
+  leg softness and compensation, on rigid ground) in the deck's frame: it starts from its own
+  state at ``t0`` (the step-start state the whole model saved), and the deck's motion over the
+  step is prescribed as constant acceleration ``A = (Xdot1 - Xdot0) / hs`` (the frame's
+  velocity is the deck's at both ends), felt as the force ``-m A``. The engine's own exact
+  machinery runs on it (:class:`.engine.Runner`: Hermite prediction, Newton on re-steps of the
+  one walker, the heel strike's push-off and projection, the controller at mid-stance sensing
+  the earth-frame body and deck), so the footstep is located and applied as the exact handling
+  does, at O(1) cost;
 * **the deck and the other legs are corrected once per step**, whatever the number of events:
   the deck takes the change of the walkers' lateral momentum (legs are internal forces between
   deck and walkers: ``M dXdot = -sum_j m_j dxdot_j``, ``M dX = -sum_j m_j dx_j``, both starting
@@ -26,28 +23,63 @@ takes its grid step ``[t0, t1]`` once, and each walker whose guard crossed in it
   blocks through the deck, :mod:`.jumps`) takes the deck's velocity change to every stance leg,
   its work counted as the exact projection's (each leg's extra work).
 
+**The point-mass biped** (:class:`Alone`): one one-walker model per run, patched at every event
+with the walker's mass, inertia and the inverse weights of its slides and leg; the frame's
+force ``-m A`` on its lateral slide. A mid-stance keeps the whole model's state (the old leg's
+flow, which the whole step already integrated, does not depend on the plan) and takes the
+plan; a heel strike writes the walker's state at ``t1`` (its new leg, the foot moved, the held
+length) back into the whole model.
+
+**Body models** (``legs``, ``pelvis``, ``jointed``; :class:`BodyAlone`, :class:`BodyAlones`):
+each walker has a one-walker model of its own, compiled once per run from its drawn mass,
+walking line and nominal gait (the body runtime's gains follow from the compiled masses; about
+5 ms per walker) when its deck's crowd is made. The walker moves in and out of it with the
+state :meth:`.engine.Crowd.keep` names (root slides, the body's joints, held leg length, the
+body runtime's own through :meth:`.bodies.BodyRuntime.keep` / ``resume``; and its controls and
+equality switches), written directly: the whole crowd is touched O(1) times per step, not per
+event, and the other walkers' leg compensation is left as it is. The frame's acceleration acts
+on every body i of the walker as ``-m_i A`` at its centre of mass (the lateral component of
+the one-walker model's gravity), so that it also turns a trunk's roll, not only the root; the
+softness of the rows that touch the deck (MuJoCo's R from the inverse weights at qpos0: the
+leg tendon's and, in a pin, the deck body's) is the whole model's. Both a mid-stance and a
+heel strike write the walker's state at ``t1`` back (a body's flow depends on the plan from the
+mid-stance on: its swing leg heads for the planned foot); the deck takes the change of each
+such walker's lateral momentum (its root's subtree) and of its lateral centre of mass less the
+jumps its landings made (a body that places its landing leg on the foot by its joints moves its
+centre of mass without a force, which the exact handling's deck does not follow), and the one
+projection zeroes every leg's length rate together with the body's extra constraint rows (its
+stance pins: the projection the exact heel strike uses).
+
 **Error against the exact handling.** Per heel strike: the deck's velocity jump ``I_x / M`` (the
-lateral impulses of push-off and heel strike) is missing from the walker's frame and from the
-other legs for at most one step, ``|dX| <= h sum_e |I_e| / M`` (the analytic engine's bound,
-``tests/test_individual.py``); the walker's own projection sees a rigid deck (its effective mass
-along the leg off by the relative ``m u_x^2 / M``); the prescribed frame differs from the deck's
-path by ``hs^3 |X'''| / 12`` in position. ``tests/test_mujoco_deferred.py`` measures the whole
-runs against the exact handling within the first bound, with the same footstep sequences.
+lateral impulses of push-off and heel strike, and a body's pins') is missing from the walker's
+frame and from the other legs for at most one step, ``|dX| <= h sum_e |I_e| / M`` (the analytic
+engine's bound, ``tests/test_individual.py``); the walker's own projection sees a rigid deck
+(its effective mass along the leg off by the relative ``m u_x^2 / M``); the prescribed frame
+differs from the deck's path by ``hs^3 |X'''| / 12`` in position. ``tests/test_mujoco_deferred.py``
+measures the whole runs against the exact handling within the first bound, with the same
+footstep sequences, for the point mass and every body (a body's I_e its change of lateral
+momentum across its heel strike), and that every deferred step keeps the lateral momentum of
+deck and walkers to rounding. (The ``legs`` body's swing servos hold their controls over each
+MuJoCo step, so in its exact handling, which starts a step at every walker's event, every
+walker's servos change their controls at every other walker's event; in the deferred run they
+change on the grid and at the walker's own events.)
 
-**Where it runs** (:func:`chosen`, the rule of :data:`DEFERRED_FROM`): individual walkers of
-the point-mass biped on the bridge, ``controller.measure_at = midstance``, the compiled loop
-bound, from ``DEFERRED_FROM`` walkers on the deck on (``coupling="auto"``), or always
-(``"deferred"``); below it, and for every other case, each event is exact. A step in which a
-guard other than a mid-stance or step end crossed (a fall, a low leg force), or in which a
-walker's own run met anything but its mid-stance or step end, takes the exact handling as a
-whole (the step start is still saved), so falls are located exactly as before; so does a
-step whose crossing the walker alone does not meet (a guard within rounding of the step's
-end).
+**Where it runs** (:func:`chosen`, the rule of :data:`DEFERRED_FROM`): individual walkers on
+the bridge, ``controller.measure_at = midstance``, the compiled event search bound (for the
+point mass, the compiled loop) and no per-step hook but the body model's own, from
+``DEFERRED_FROM`` walkers on the deck on (``coupling="auto"``), or always (``"deferred"``);
+below it, and for every other case, each event is exact. A step in which a guard other than a
+mid-stance or step end crossed (a fall, a low leg force), or in which a walker's own run met
+anything but its mid-stance or step end, takes the exact handling as a whole (the step start
+is still saved), so falls are located exactly as before; so does a step whose crossing the
+walker alone does not meet (a guard within rounding of the step's end).
 
-**State.** Nothing persists between steps: every event loads its walker into the one-walker
-model afresh from the whole model's step-start state and tables. A checkpoint of a run needs
-only the whole crowd's (:meth:`.engine.Crowd.checkpoint`) and the choice of coupling, which
-follows from the scenario and the deck's size.
+**State.** Nothing persists between steps: every event loads its walker into its one-walker
+model afresh from the whole model's step-start state and tables (the one-walker runtime's
+running figures, e.g. the ``legs`` landing error, are folded into the crowd's,
+:meth:`.bodies.BodyRuntime.take_figures`). A checkpoint of a run needs only the whole crowd's
+(:meth:`.engine.Crowd.checkpoint`) and the choice of coupling, which follows from the scenario
+and the deck's size; the one-walker models are compiled again on resuming.
 """
 
 from __future__ import annotations
@@ -65,11 +97,12 @@ from mjbridge.mujoco import kernels as kn
 from mjbridge.mujoco.build import build
 from mjbridge.mujoco.surface import SURFACE_BODY
 
-# From this many walkers on the deck on, individual walkers' events are deferred (``auto``).
-# Below it the exact handling (1 + 2.4 N h whole-crowd steps per grid step) costs about as much
-# per walker as a deferred event's one-walker run (measured at N = 20: 1572-2076 us per walker
-# per time unit exact, 1664-1916 deferred; at N = 32 deferred is cheaper; benchmarks/README.md)
-# and it stays the reference of every test.
+# From this many walkers on the deck on, individual walkers' events are deferred (``auto``),
+# for every body. Below it the exact handling (1 + 2.4 N h whole-crowd steps per grid step)
+# costs about as much per walker as a deferred event's one-walker run (the point mass at
+# N = 20: 1572-2076 us per walker per time unit exact, 1664-1916 deferred; at N = 32 deferred
+# is cheaper; the bodies at N = 20 about even, benchmarks/README.md) and it stays the
+# reference of every test.
 DEFERRED_FROM = 20
 COUPLINGS = ("auto", "exact", "deferred")
 # The guards a deferred step may hold: mid-stance and the step ends.
