@@ -21,10 +21,12 @@ the compiled scanner and jumps).
 
 **Events.** Each deck's mid-stances and heel strikes are handled exactly (re-steps of the whole
 deck's model, :meth:`.engine.Runner.advance`) below :data:`.deferred.DEFERRED_FROM` walkers on
-it, and deferred from there on (``coupling="auto"``; ``"exact"`` or ``"deferred"`` ask for one):
-each event's walker re-integrated alone over its grid step on a one-walker model, the deck and
-the legs corrected once per step (:mod:`mjbridge.mujoco.deferred`), so that an event costs the
-same whatever the crowd; ``stats`` then has ``deferred_events`` and ``alone_steps``.
+it, and deferred from there on (``coupling="auto"``; ``"exact"`` or ``"deferred"`` ask for one),
+for every body model: each event's walker re-integrated alone over its grid step on a
+one-walker model (one per run for the point mass; one per walker of a body model, compiled
+when its first deck is made and kept for the run), the deck and the legs (and a body's pins)
+corrected once per step (:mod:`mjbridge.mujoco.deferred`), so that an event costs the same
+whatever the crowd; ``stats`` then has ``deferred_events`` and ``alone_steps``.
 
 The state carried across a rebuild is the snapshot's: bodies' centres of mass and velocities
 (the legs' residual length rates projected out, as at every event), stance feet, plans, armed
@@ -179,7 +181,7 @@ def simulate_individual(scenario: Scenario, *, progress: bool = False,
     """Run a crowd of individual walkers (``scenario.walkers``) on the MuJoCo engine.
 
     Args:
-        scenario: what to run (``run.body`` the point-mass biped).
+        scenario: what to run (any body model, ``run.body``).
         progress: a progress bar on stderr.
         model, state, arrivals: walkers, their state at their arrival (times from it; the
             bridge's from t = 0) and arrival times, instead of the scenario's draws (such a run
@@ -231,7 +233,7 @@ def _run(scenario: Scenario, progress: bool, model: CrowdModel | None,
     if coupling not in _deferred.COUPLINGS:
         raise MjbridgeError(f"unknown coupling {coupling!r}; choose from "
                             f"{', '.join(_deferred.COUPLINGS)}")
-    alone = None  # the one-walker model of deferred events (compiled at the first such deck)
+    alone = None  # the one-walker models of deferred events (made at the first such deck)
     deck = _empty_state(0.0, np.concatenate([state.y[:2], state.y[2 + NB * p:]]))
     crowd = runner = rec = None
     k0 = 0
@@ -532,7 +534,7 @@ def _restore(loaded, scenario, model, out, schedule, falls, crossed, counts, sta
     as the rebuild chose, ``coupling``) and its checkpoint put back (as
     :meth:`.engine.MujocoRun.restore`). Returns ``(crowd, recorder, runner, deck state,
     walkers on the deck, rebuilds, k0, the stretch's stop, the deferred events' one-walker
-    model or None, wall time so far)``."""
+    models (:func:`.deferred.alone_for`, compiled again) or None, wall time so far)``."""
     def damaged():
         return checkpoint.CheckpointError(f"{loaded.path}: damaged checkpoint (its walkers)")
 
