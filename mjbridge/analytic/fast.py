@@ -359,8 +359,8 @@ def _candidate(j, s_lo, t0, h, Y, lam0, lam1, foot, plan, armed, t_hs, gait,
         g0 = midstance_guard(Y[0, b + 1], foot[j, 1])
         g1 = midstance_guard(Y[2, b + 1], foot[j, 1])
         if g0 <= 0.0 < g1:
-            s = 0.0 if g0 == 0.0 else _root(np.int64(GK_MID), j, 0.0, 1.0, g0, g1, t0, h, Y, foot, plan,
-                                           gait, surf, ctrl)
+            s = 0.0 if g0 == 0.0 else _root(np.int64(GK_MID), j, 0.0, 1.0, g0, g1, t0, h, Y,
+                                            foot, plan, gait, surf, ctrl)
             if s < best:
                 best = s
                 kind = EV_MID
