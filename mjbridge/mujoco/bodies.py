@@ -33,9 +33,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
+import numba
 import numpy as np
 
 from mjbridge.errors import MjbridgeError
+from mjbridge.mujoco.jumps import Rows
 from mjbridge.params import Gains
 
 GAIT_METHODS = ("analytic", "shooting")
@@ -460,6 +462,106 @@ def site_jacobian(m: mujoco.MjModel, d: mujoco.MjData, site: int) -> np.ndarray:
     return jac
 
 
+_jit = numba.njit(cache=True, fastmath=False)
+
+
+@_jit
+def _chain(site, site_bodyid, body_dofnum, body_dofadr, body_parentid, dof_parentid, out):
+    """The dofs that move ``site`` (its body's and its ancestors', MuJoCo's dof tree), last
+    first, into ``out``; returns ``(body, count)``, ``body`` the site's first ancestor with
+    dofs (0 where none moves it)."""
+    b = site_bodyid[site]
+    while b > 0 and body_dofnum[b] == 0:
+        b = body_parentid[b]
+    n = 0
+    if b > 0:
+        i = body_dofadr[b] + body_dofnum[b] - 1
+        while i >= 0:
+            out[n] = i
+            n += 1
+            i = dof_parentid[i]
+    return b, n
+
+
+@_jit
+def _column(cdof, i, off, r):
+    """Row ``r`` of a point's translational Jacobian in column ``i``: dof ``i``'s linear motion
+    plus its angular motion crossed with the point's offset ``off`` from its tree's centre of
+    mass (``mj_jac``'s arithmetic)."""
+    if r == 0:
+        return cdof[i, 3] + (cdof[i, 1] * off[2] - cdof[i, 2] * off[1])
+    if r == 1:
+        return cdof[i, 4] + (cdof[i, 2] * off[0] - cdof[i, 0] * off[2])
+    return cdof[i, 5] + (cdof[i, 0] * off[1] - cdof[i, 1] * off[0])
+
+
+@_jit
+def _pin_rows(tops, bottoms, site_bodyid, body_dofnum, body_dofadr, body_parentid, body_rootid,
+              dof_parentid, site_xpos, subtree_com, cdof, nv):
+    """Sparse rows (:class:`.jumps.Rows`' arrays) of ``J(tops[p]) - J(bottoms[p])``, three
+    per pair, each site's translational Jacobian over the dofs of its own chain only."""
+    npair = tops.shape[0]
+    ca = np.empty(nv, dtype=np.int64)
+    cb = np.empty(nv, dtype=np.int64)
+    cap = 0
+    for p in range(npair):
+        _, na = _chain(tops[p], site_bodyid, body_dofnum, body_dofadr, body_parentid,
+                       dof_parentid, ca)
+        _, nb = _chain(bottoms[p], site_bodyid, body_dofnum, body_dofadr, body_parentid,
+                       dof_parentid, cb)
+        cap += 3 * (na + nb)
+    ptr = np.zeros(3 * npair + 1, dtype=np.int64)
+    cols = np.empty(cap, dtype=np.int64)
+    vals = np.empty(cap)
+    offa = np.empty(3)
+    offb = np.empty(3)
+    a = 0
+    for p in range(npair):
+        ba, na = _chain(tops[p], site_bodyid, body_dofnum, body_dofadr, body_parentid,
+                        dof_parentid, ca)
+        bb, nb = _chain(bottoms[p], site_bodyid, body_dofnum, body_dofadr, body_parentid,
+                        dof_parentid, cb)
+        for x in range(3):
+            offa[x] = site_xpos[tops[p], x] - subtree_com[body_rootid[ba], x]
+            offb[x] = site_xpos[bottoms[p], x] - subtree_com[body_rootid[bb], x]
+        for r in range(3):
+            ia, ib = na - 1, nb - 1  # the chains' dofs ascending, merged
+            while ia >= 0 or ib >= 0:
+                if ib < 0 or (ia >= 0 and ca[ia] < cb[ib]):
+                    c = ca[ia]
+                    v = _column(cdof, c, offa, r) - 0.0
+                    ia -= 1
+                elif ia < 0 or cb[ib] < ca[ia]:
+                    c = cb[ib]
+                    v = 0.0 - _column(cdof, c, offb, r)
+                    ib -= 1
+                else:
+                    c = ca[ia]
+                    v = _column(cdof, c, offa, r) - _column(cdof, c, offb, r)
+                    ia -= 1
+                    ib -= 1
+                if v != 0.0:
+                    cols[a] = c
+                    vals[a] = v
+                    a += 1
+            ptr[3 * p + r + 1] = a
+    return ptr, cols[:a].copy(), vals[:a].copy()
+
+
+def pin_rows(m: mujoco.MjModel, d: mujoco.MjData, tops: np.ndarray,
+             bottoms: np.ndarray) -> Rows:
+    """(3k, nv) sparse rows of the sites' relative translational Jacobians ``J(tops[p]) -
+    J(bottoms[p])`` (positions computed): a pin's (a connect equality's) constraint rows.
+    Each site's columns are those of its own kinematic chain, as MuJoCo's ``mj_jacSite``
+    computes them (its other columns are zero), so a walker's rows cost O(1) in the crowd
+    where a dense one costs nv."""
+    ptr, cols, vals = _pin_rows(
+        np.ascontiguousarray(tops, dtype=np.int64), np.ascontiguousarray(bottoms, dtype=np.int64),
+        m.site_bodyid, m.body_dofnum, m.body_dofadr, m.body_parentid, m.body_rootid,
+        m.dof_parentid, d.site_xpos, d.subtree_com, d.cdof, m.nv)
+    return Rows(ptr, cols, vals, m.nv)
+
+
 def com_velocity(crowd, j: int) -> np.ndarray:
     """(3,) biped ``j``'s centre-of-mass velocity now [sqrt(g l0)]: its whole body's momentum
     per unit mass (kinematics run here)."""
@@ -514,6 +616,7 @@ def pinned_leg_force(crowd, tendon_force: np.ndarray, pins) -> np.ndarray:
     """
     d, c = crowd.d, crowd.cmj
     total = np.array(tendon_force, dtype=float)
+    pins = np.asarray(pins, dtype=np.int64)
     rows = np.flatnonzero(d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
     ids = d.efc_id[rows]
     # each equality's rows (a connect's three are consecutive), looked up once for all pins
@@ -521,11 +624,9 @@ def pinned_leg_force(crowd, tendon_force: np.ndarray, pins) -> np.ndarray:
     count = np.bincount(ids, minlength=neq)
     first = np.full(neq, -1, dtype=np.int64)
     first[ids[::-1]] = rows[::-1]
-    three = np.arange(3)
-    for j in range(crowd.p):
-        if count[pins[j]] != 3:
-            continue
-        r = first[pins[j]] + three
-        u = d.site_xpos[c.hip_site[j]] - d.site_xpos[c.foot_site[j]]
-        total[j] += float(d.efc_force[r] @ u) / float(np.linalg.norm(u))
+    js = np.flatnonzero(count[pins] == 3)
+    f = d.efc_force[first[pins[js]][:, None] + np.arange(3)]
+    u = d.site_xpos[c.hip_site[js]] - d.site_xpos[c.foot_site[js]]
+    total[js] += ((f[:, 0] * u[:, 0] + f[:, 1] * u[:, 1] + f[:, 2] * u[:, 2])
+                  / np.sqrt(u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1] + u[:, 2] * u[:, 2]))
     return total

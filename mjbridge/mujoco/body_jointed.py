@@ -100,11 +100,11 @@ from mjbridge.mujoco.bodies import (
     BodyRuntime,
     com_velocity,
     keep_momentum,
+    pin_rows,
     pin_toe_rates,
     pinned_leg_force,
     recentre,
     register,
-    site_jacobian,
 )
 from mjbridge.mujoco.body_pelvis import (
     PELVIS_MODEL,
@@ -113,6 +113,7 @@ from mjbridge.mujoco.body_pelvis import (
     quaternion,
     rotation_vector,
 )
+from mjbridge.mujoco.jumps import Rows
 from mjbridge.mujoco.surface import SURFACE_BODY
 
 LEGS = ("r", "l")  # right (+x), left (-x)
@@ -476,6 +477,10 @@ class JointedRuntime(BodyRuntime):
     def _stance(self, j: int) -> int:
         return 0 if self.side_[j] > 0.0 else 1
 
+    def _stances(self) -> np.ndarray:
+        """(P,) every walker's stance leg (:meth:`_stance`)."""
+        return np.where(self.side_ > 0.0, 0, 1)
+
     def _set_pins(self, j: int) -> None:
         d = self.crowd.d
         st = self._stance(j)
@@ -659,18 +664,17 @@ class JointedRuntime(BodyRuntime):
             self.t_plan[j] = np.inf
         mujoco.mj_kinematics(m, d)
 
-    def extra_rows(self) -> np.ndarray | None:
+    def extra_rows(self) -> Rows:
+        """Every stance pin's three rows (toe minus foot), sparse (:func:`pin_rows`)."""
         cr = self.crowd
-        m, d = cr.m, cr.d
-        rows = [site_jacobian(m, d, self.toe[j, self._stance(j)])
-                - site_jacobian(m, d, cr.cmj.foot_site[j]) for j in range(cr.p)]
-        return np.vstack(rows)
+        return pin_rows(cr.m, cr.d, self.toe[np.arange(cr.p), self._stances()],
+                        cr.cmj.foot_site)
 
     def leg_force(self, tendon_force: np.ndarray) -> np.ndarray:
         """Each stance foot's normal reaction along its leg [m_h g]: the leg tendon's force plus
         the stance pin's (:func:`mjbridge.mujoco.bodies.pinned_leg_force`)."""
         return pinned_leg_force(self.crowd, tendon_force,
-                                [self.pin[i, self._stance(i)] for i in range(self.crowd.p)])
+                                self.pin[np.arange(self.crowd.p), self._stances()])
 
     def side(self) -> np.ndarray:
         return self.side_.copy()

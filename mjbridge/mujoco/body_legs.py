@@ -42,12 +42,13 @@ from mjbridge.mujoco.bodies import (
     com_velocity,
     deck_under_foot,
     keep_momentum,
+    pin_rows,
     pin_toe_rates,
     pinned_leg_force,
     recentre,
     register,
-    site_jacobian,
 )
+from mjbridge.mujoco.jumps import Rows
 
 LEGS = ("a", "b")
 JOINTS = ("roll", "pitch", "length")
@@ -452,22 +453,20 @@ class LegsRuntime(BodyRuntime):
         toe = d.site_xpos[self.toe[j, self.stance[j]]]
         return np.array([toe[0] - xs, toe[1]])
 
-    def extra_rows(self) -> np.ndarray | None:
+    def extra_rows(self) -> Rows | None:
+        """Each active stance pin's three rows (toe minus foot), sparse (:func:`pin_rows`)."""
         cr = self.crowd
-        m, d = cr.m, cr.d
-        rows = []
-        for j in range(cr.p):
-            k = self.stance[j]
-            if d.eq_active[self.pin[j, k]]:
-                rows.append(site_jacobian(m, d, self.toe[j, k])
-                            - site_jacobian(m, d, cr.cmj.foot_site[j]))
-        return np.vstack(rows) if rows else None
+        walkers = np.arange(cr.p)
+        js = np.flatnonzero(cr.d.eq_active[self.pin[walkers, self.stance]])
+        if not js.size:
+            return None
+        return pin_rows(cr.m, cr.d, self.toe[js, self.stance[js]], cr.cmj.foot_site[js])
 
     def leg_force(self, tendon_force: np.ndarray) -> np.ndarray:
         """Each stance foot's normal reaction along its leg [m_h g]: the leg tendon's force plus
         the stance pin's (:func:`mjbridge.mujoco.bodies.pinned_leg_force`)."""
         return pinned_leg_force(self.crowd, tendon_force,
-                                [self.pin[i, self.stance[i]] for i in range(self.crowd.p)])
+                                self.pin[np.arange(self.crowd.p), self.stance])
 
     def stats(self) -> dict:
         return {"landing_error": self.landing_error}

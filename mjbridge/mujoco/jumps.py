@@ -34,6 +34,8 @@ current positions, so that the tendon Jacobians and the factorized mass matrix a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numba
 import numpy as np
@@ -149,27 +151,24 @@ def _find(parent, i):
 
 
 @_jit
-def _gather(ten_j, rownnz, rowadr, colind, tendons, extra, st):
-    """The rows (tendons' from MuJoCo's sparse Jacobian, then ``extra``'s nonzeros) in one
-    sparse table, their blocks and slots, and the right-hand sides X (slots, nv) of the one
-    mj_solveM call: row s of every block on its own dofs, the deck's unit vectors."""
+def _gather(ten_j, rownnz, rowadr, colind, tendons, eptr, ecols, evals, st):
+    """The rows (tendons' from MuJoCo's sparse Jacobian, then the extra rows ``eptr``,
+    ``ecols``, ``evals``: :class:`Rows`) in one sparse table, their blocks and slots, and the
+    right-hand sides X (slots, nv) of the one mj_solveM call: row s of every block on its own
+    dofs, the deck's unit vectors."""
     nv, ntree, ns, nslot_s = st[ST_NV], st[ST_NTREE], st[ST_NS], st[ST_NSLOT]
     tree = st[ST_HEAD:ST_HEAD + nv]
     sidx = st[ST_HEAD + nv:ST_HEAD + 2 * nv]
     sdof = st[ST_HEAD + 2 * nv:ST_HEAD + 2 * nv + ns]
     sslot = st[ST_HEAD + 2 * nv + ns:ST_HEAD + 2 * nv + 2 * ns]
-    k, e = tendons.shape[0], extra.shape[0]
+    k, e = tendons.shape[0], eptr.shape[0] - 1
     n = k + e
     ptr = np.empty(n + 1, dtype=np.int64)
     ptr[0] = 0
     for i in range(k):
         ptr[i + 1] = ptr[i] + rownnz[tendons[i]]
     for i in range(e):
-        count = 0
-        for c in range(nv):
-            if extra[i, c] != 0.0:
-                count += 1
-        ptr[k + i + 1] = ptr[k + i] + count
+        ptr[k + i + 1] = ptr[k + i] + eptr[i + 1] - eptr[i]
     cols = np.empty(ptr[n], dtype=np.int64)
     vals = np.empty(ptr[n])
     for i in range(k):
@@ -180,11 +179,10 @@ def _gather(ten_j, rownnz, rowadr, colind, tendons, extra, st):
             vals[ptr[i] + a] = ten_j[a0 + a]
     for i in range(e):
         a = ptr[k + i]
-        for c in range(nv):
-            if extra[i, c] != 0.0:
-                cols[a] = c
-                vals[a] = extra[i, c]
-                a += 1
+        for q in range(eptr[i], eptr[i + 1]):
+            cols[a] = ecols[q]
+            vals[a] = evals[q]
+            a += 1
     # blocks: rows joined through the walkers' (non-deck) trees they touch
     parent = np.arange(n)
     owner = np.full(ntree, -1, dtype=np.int64)
@@ -374,12 +372,12 @@ def _solve_blocks(ptr, cols, vals, blk, slot, size, block_of_tree, y, st, qvel, 
 
 
 @_jit
-def _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, extra, st, qvel,
-                          lam, rate):
-    """The projection by blocks over ``tendons`` and ``extra`` rows, ``mj_solveM`` called by
-    address (one compiled call)."""
+def _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, eptr, ecols,
+                          evals, st, qvel, lam, rate):
+    """The projection by blocks over ``tendons`` and the extra rows (:class:`Rows`' arrays),
+    ``mj_solveM`` called by address (one compiled call)."""
     ptr, cols, vals, blk, slot, size, block_of_tree, x = _gather(ten_j, rownnz, rowadr, colind,
-                                                                tendons, extra, st)
+                                                                tendons, eptr, ecols, evals, st)
     y = np.empty_like(x)
     if x.shape[0] > 0:
         native.call_solvem(fns[native.F_SOLVEM], ptrs[native.P_MODEL], ptrs[native.P_DATA],
@@ -397,12 +395,13 @@ def _native_rows(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, jac, minv_jt
 
 
 @_jit
-def _native_settle(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, extra, st, qvel, lam,
-                   rate):
-    """``mj_fwdPosition``, then :func:`_native_block_project` (one compiled call)."""
+def _native_settle(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, st, qvel, lam, rate):
+    """``mj_fwdPosition``, then :func:`_native_block_project` on the legs alone (one compiled
+    call)."""
     native.call_md(fns[native.F_FWDPOSITION], ptrs[native.P_MODEL], ptrs[native.P_DATA])
-    return _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, extra, st,
-                                 qvel, lam, rate)
+    return _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons,
+                                 np.zeros(1, dtype=np.int64), np.empty(0, dtype=np.int64),
+                                 np.empty(0), st, qvel, lam, rate)
 
 
 @_jit
@@ -430,7 +429,8 @@ def _native_body_state(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons, qvel, 
     for i in range(qvel.shape[0]):
         qvel_save[i] = qvel[i]
     if not _native_block_project(fns, ptrs, ten_j, rownnz, rowadr, colind, tendons,
-                                 np.empty((0, qvel.shape[0])), st, qvel, lam, rate):
+                                 np.zeros(1, dtype=np.int64), np.empty(0, dtype=np.int64),
+                                 np.empty(0), st, qvel, lam, rate):
         return False
     native.call_md(fns[native.F_COMVEL], m, d)
     native.call_md(fns[native.F_SUBTREEVEL], m, d)
@@ -594,6 +594,53 @@ def sample(tab, sz, dt):
     return True
 
 
+@dataclass(frozen=True)
+class Rows:
+    """Sparse constraint rows (e, nv), row by row: row i's nonzero columns
+    ``cols[ptr[i]:ptr[i + 1]]`` (ascending) and values ``vals[...]``; exact zeros are not
+    stored, so the projection reads the same table as from the dense rows. A body model's
+    extra rows (:meth:`mjbridge.mujoco.bodies.BodyRuntime.extra_rows`) come so: each row has
+    O(1) entries, where a dense one has nv."""
+
+    ptr: np.ndarray  # (e + 1,) int64
+    cols: np.ndarray  # (nnz,) int64
+    vals: np.ndarray  # (nnz,) float64
+    nv: int
+
+    @classmethod
+    def empty(cls, nv: int) -> Rows:
+        return cls(np.zeros(1, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), nv)
+
+    @classmethod
+    def of(cls, rows, nv: int) -> Rows:
+        """``rows`` as :class:`Rows` (a dense (e, nv) array's nonzeros, row by row)."""
+        if isinstance(rows, Rows):
+            return rows
+        dense = np.asarray(rows, dtype=float).reshape(-1, nv)
+        r, c = np.nonzero(dense)
+        ptr = np.zeros(dense.shape[0] + 1, dtype=np.int64)
+        np.cumsum(np.bincount(r, minlength=dense.shape[0]), out=ptr[1:])
+        return cls(ptr, c.astype(np.int64), np.ascontiguousarray(dense[r, c]), nv)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.ptr.size - 1, self.nv)
+
+    def dense(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out[np.repeat(np.arange(self.shape[0]), np.diff(self.ptr)), self.cols] = self.vals
+        return out
+
+    def __array__(self, dtype=None, copy=None):
+        return self.dense() if dtype is None else self.dense().astype(dtype)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        """The rows times a vector ``x`` (nv,): (e,)."""
+        prod = self.vals * np.asarray(x)[self.cols]
+        return np.add.reduceat(prod, self.ptr[:-1]) * (np.diff(self.ptr) > 0) if prod.size \
+            else np.zeros(self.shape[0])
+
+
 class Jumps:
     """The push-off and heel-strike maps on one MjModel / MjData.
 
@@ -624,7 +671,7 @@ class Jumps:
         self.jac = np.zeros((model.ntendon, self.nv))
         self.minv_jt = np.zeros((model.ntendon, self.nv))
         self.struct = structure(model, shared)
-        self._no_extra = np.zeros((0, self.nv))
+        self._no_extra = Rows.empty(self.nv)
         self.native = lib is not None
         self.ptrs = np.zeros(native.NPTRS, dtype=np.int64)
         self.ptrs[native.P_MODEL], self.ptrs[native.P_DATA] = model._address, data._address
@@ -720,23 +767,26 @@ class Jumps:
         Args:
             tendons: (k,) int64 tendon ids of the active legs.
             extra: optional (e, nv) Jacobian rows of a body model's further active constraints
-                (e.g. a leg link pinned at its foot), whose rates are zeroed too.
+                (e.g. a leg link pinned at its foot), whose rates are zeroed too: sparse
+                (:class:`Rows`, what the body models give) or a dense array.
 
         Returns:
             ``(impulse, rate_before)``: (k,) impulse along each leg [m_h sqrt(g l0)] (positive
             pushes) and (k,) each leg's length rate before the jump [sqrt(g l0)].
         """
         k = tendons.size
-        extra = self._no_extra if extra is None else np.ascontiguousarray(extra, dtype=float)
+        extra = self._no_extra if extra is None else Rows.of(extra, self.nv)
         n = k + extra.shape[0]
         lam, rate = np.empty(n), np.empty(n)
         if self.native:
             done = _native_block_project(self.fns, self.ptrs, self.ten_j, self.rownnz,
-                                         self.rowadr, self.colind, tendons, extra, self.struct,
-                                         self.qvel, lam, rate)
+                                         self.rowadr, self.colind, tendons, extra.ptr,
+                                         extra.cols, extra.vals, self.struct, self.qvel, lam,
+                                         rate)
         else:
             ptr, cols, vals, blk, slot, size, block_of_tree, x = _gather(
-                self.ten_j, self.rownnz, self.rowadr, self.colind, tendons, extra, self.struct)
+                self.ten_j, self.rownnz, self.rowadr, self.colind, tendons, extra.ptr,
+                extra.cols, extra.vals, self.struct)
             y = np.empty_like(x)
             if x.shape[0]:
                 mujoco.mj_solveM(self.model, self.data, y, x)
@@ -744,7 +794,7 @@ class Jumps:
                                  self.struct, self.qvel, lam, rate)
         if done:
             return -lam[:k], rate[:k]
-        return self._dependent(tendons, extra, k)
+        return self._dependent(tendons, extra.dense(), k)
 
     def settle(self, tendons: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``mj_fwdPosition``, then :meth:`project` onto the legs ``tendons`` (one compiled call
@@ -755,9 +805,9 @@ class Jumps:
         k = tendons.size
         lam, rate = np.empty(k), np.empty(k)
         if _native_settle(self.fns, self.ptrs, self.ten_j, self.rownnz, self.rowadr, self.colind,
-                          tendons, self._no_extra, self.struct, self.qvel, lam, rate):
+                          tendons, self.struct, self.qvel, lam, rate):
             return -lam, rate
-        return self._dependent(tendons, self._no_extra, k)
+        return self._dependent(tendons, self._no_extra.dense(), k)
 
     def _dependent(self, tendons: np.ndarray, extra: np.ndarray,
                    k: int) -> tuple[np.ndarray, np.ndarray]:
