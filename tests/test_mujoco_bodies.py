@@ -9,6 +9,7 @@ import pytest
 from mjbridge.crowd import setup
 from mjbridge.mujoco import bodies
 from mjbridge.mujoco.engine import Runner, open_crowd, simulate
+from mjbridge.mujoco.jumps import Rows
 from mjbridge.mujoco.shooting import O_INTERNAL, O_X, body_gait
 from mjbridge.params import CrowdParams, RunParams, Scenario, SurfaceParams
 
@@ -60,6 +61,49 @@ def test_impulses_conserve_lateral_momentum(body):
     np.testing.assert_allclose(d.ten_velocity[c.leg_tendon], 0.0, atol=1e-12)
     if extra is not None:
         np.testing.assert_allclose(extra @ d.qvel, 0.0, atol=1e-12)
+
+
+def _site_jacobian(m, d, site):
+    jac = np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jac, None, site)
+    return jac
+
+
+@pytest.mark.parametrize("body", BODIES)
+def test_chain_site_rows_are_mujocos_site_jacobians(body):
+    """The sparse pin rows (:func:`bodies.pin_rows`, each site's Jacobian over its own chain's
+    dofs) of every walker's hip and toe sites minus its foot site on the deck, in a crowd of four
+    walkers at a perturbed pose: mj_jacSite's to rounding in its nonzero columns, exactly zero
+    in every other, and each row only on its walker's tree and the deck's dof."""
+    sc = _scenario(body, p=4)
+    model, state = setup(sc)
+    crowd = open_crowd(sc, model, state)
+    m, d, c = crowd.m, crowd.d, crowd.cmj
+    d.qpos[:] += 0.05 * np.random.default_rng(11).standard_normal(m.nq)
+    mujoco.mj_forward(m, d)
+    rt = crowd.body_runtime
+    toes = np.asarray(getattr(rt, "toe", np.zeros((crowd.p, 0), dtype=np.int64)))
+    tops = np.concatenate([c.hip_site, toes.ravel()])
+    bottoms = np.concatenate([c.foot_site, np.repeat(c.foot_site, toes.shape[1])])
+    rows = bodies.pin_rows(m, d, tops, bottoms)
+    dense = np.vstack([_site_jacobian(m, d, t) - _site_jacobian(m, d, b)
+                       for t, b in zip(tops, bottoms, strict=True)])
+    got = rows.dense()
+    assert rows.shape == dense.shape
+    assert np.all(got[dense == 0.0] == 0.0) and np.all(dense[got == 0.0] == 0.0)
+    np.testing.assert_allclose(got, dense, rtol=1e-14, atol=0.0)
+    deck = c.surface.dof
+    tree = m.body_rootid[m.dof_bodyid]
+    for i, top in enumerate(tops):
+        cols = rows.cols[rows.ptr[3 * i]:rows.ptr[3 * i + 3]]
+        own = (tree[cols] == m.body_rootid[m.site_bodyid[top]]) | (cols == deck)
+        assert own.all()
+    assert np.any(rows.cols == deck)  # (the feet move with the deck)
+    # the sparse table's product and a dense table's round trip
+    np.testing.assert_allclose(rows @ d.qvel, dense @ d.qvel, rtol=1e-13, atol=1e-15)
+    again = Rows.of(dense, m.nv)
+    np.testing.assert_array_equal(again.dense(), dense)
+    np.testing.assert_array_equal(again.cols, rows.cols)
 
 
 @pytest.mark.parametrize("body", BODIES)

@@ -463,6 +463,9 @@ def site_jacobian(m: mujoco.MjModel, d: mujoco.MjData, site: int) -> np.ndarray:
 
 
 _jit = numba.njit(cache=True, fastmath=False)
+# an equality's constraint rows (``efc_type``), as a plain integer: numpy compares an array with
+# the binding's enum element by element in Python
+_EQUALITY = int(mujoco.mjtConstraint.mjCNSTR_EQUALITY)
 
 
 @_jit
@@ -617,7 +620,7 @@ def pinned_leg_force(crowd, tendon_force: np.ndarray, pins) -> np.ndarray:
     d, c = crowd.d, crowd.cmj
     total = np.array(tendon_force, dtype=float)
     pins = np.asarray(pins, dtype=np.int64)
-    rows = np.flatnonzero(d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+    rows = np.flatnonzero(d.efc_type[:d.nefc] == _EQUALITY)
     ids = d.efc_id[rows]
     # each equality's rows (a connect's three are consecutive), looked up once for all pins
     neq = crowd.m.neq
