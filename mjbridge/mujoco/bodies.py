@@ -108,9 +108,11 @@ class BodyRuntime:
         """After the stepping ``group``'s feet moved to their planned positions, before the
         heel-strike projection (swap stance legs, move hip sites, activate constraints)."""
 
-    def extra_rows(self) -> np.ndarray | None:
+    def extra_rows(self) -> Rows | np.ndarray | None:
         """(k, nv) Jacobian rows of the model's active constraints besides the leg tendons, or
-        None: the heel-strike projection zeroes their rates together with the legs'."""
+        None: the heel-strike projection zeroes their rates together with the legs'. Sparse
+        (:class:`.jumps.Rows`, e.g. :func:`pin_rows`: O(1) entries per walker's row) or
+        dense."""
         return None
 
     def leg_force(self, tendon_force: np.ndarray) -> np.ndarray:
