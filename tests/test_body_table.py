@@ -188,3 +188,22 @@ def test_massless_pelvis_critical_crowds_are_the_point_masss():
     assert ml["floquet (in-step)"]["n_crit"] == pm["floquet (in-step)"]["n_crit"]
     a, b = pm["damping"]["details"]["n_uncorrected"], ml["damping"]["details"]["n_uncorrected"]
     assert abs(a - b) < FORCE_LAW_ROUTE * a
+
+
+def test_a_ramp_stopped_at_its_onset_says_so_and_has_no_final_crowd():
+    """A ramp that stops at its onset (walkers.stop_at_onset) has no final crowd
+    (pedestrians_final None: it did not run to the ramp's end); its cell gives the onsets and
+    where each run stopped, and the settings say that a body stops at its onset."""
+    bd = _table(10.0, onsets=(146.0, 143.0))
+    ramp = bd["comparison"]["rows"]["point-mass"]["ramp"]
+    ramp.update({"pedestrians_final": [None, None], "end_time": [4665.0, 4760.0],
+                 "stop_reason": ["onset found", "onset found"]})
+    bd["comparison"]["fixed"]["ramp"]["stop_at_onset"] = True
+    lines = bodies_table_lines(bd)
+    row = next(ln for ln in lines if ln.startswith("| `point-mass`"))
+    assert "146, 143 (seeds 1, 2; stopped at the onset's confirmation, t = 4665, 4760)" in row
+    assert any("(a body stops at its onset)" in ln for ln in lines)
+    ramp["onset_N_by_seed"] = [None, None]  # no onset: the ramp's reach from the runs that ended
+    ramp.update({"pedestrians_final": [260.0, None], "stop_reason": [None, "onset found"]})
+    row = next(ln for ln in bodies_table_lines(bd) if ln.startswith("| `point-mass`"))
+    assert "the ramp reached N = 260" in row

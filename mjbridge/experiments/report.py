@@ -162,10 +162,15 @@ def _ramp_cell(r: dict | None, fixed: dict) -> str:
     if r is None:
         return "-"
     onsets = ", ".join(_f(n) if n is not None else "none" for n in r["onset_N_by_seed"])
-    reach = max(r["pedestrians_final"]) if r["pedestrians_final"] else None
+    # (a run stopped at its onset has no final crowd: it did not run to the ramp's end)
+    reach = max((n for n in r["pedestrians_final"] if n is not None), default=None)
     text = f"{onsets or '-'} (seeds {', '.join(str(s) for s in r['seeds'])}"
     if r["seeds"] and all(n is None for n in r["onset_N_by_seed"]):
         text += f"; the ramp reached N = {_f(reach)} by t = {_f(max(r['end_time']), 4)}"
+    stopped = [_f(t, 4) for t, why in zip(r["end_time"], r.get("stop_reason") or [],
+                                         strict=False) if why == "onset found"]
+    if stopped:
+        text += f"; stopped at the onset's confirmation, t = {', '.join(stopped)}"
     text += ")"
     if any(r["falls_by_seed"]):
         text += f", falls by seed {r['falls_by_seed']}"
@@ -209,7 +214,8 @@ def bodies_table_lines(bd: dict) -> list[str]:
              f"own for a walker model; {fx['critical_duration']:g} time units per run, final "
              f"bracket {fx['critical_resolution']} walkers); ramp: {_f(rp['start'])} "
              f"individual walkers and {_f(rp['add'])} more every {_f(rp['every'])} time units for "
-             f"{_f(rp['duration'])}, seeds {', '.join(str(s) for s in rp['seeds'])}; RMS at "
+             f"{_f(rp['duration'], 5)}, seeds {', '.join(str(s) for s in rp['seeds'])}"
+             f"{' (a body stops at its onset)' if rp.get('stop_at_onset') else ''}; RMS at "
              f"N = {fx['rms_N']} from the bridge sweep (P = {bd['groups']}, "
              f"{_f(bd['duration'])} time units); cost: {fx['cost']} (P groups from the bridge "
              "sweep / individual walkers from the ramp). A fall is an outcome: the cell says "
