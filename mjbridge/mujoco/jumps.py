@@ -636,9 +636,9 @@ class Rows:
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         """The rows times a vector ``x`` (nv,): (e,)."""
-        prod = self.vals * np.asarray(x)[self.cols]
-        return np.add.reduceat(prod, self.ptr[:-1]) * (np.diff(self.ptr) > 0) if prod.size \
-            else np.zeros(self.shape[0])
+        e = self.shape[0]
+        row = np.repeat(np.arange(e), np.diff(self.ptr))
+        return np.bincount(row, weights=self.vals * np.asarray(x)[self.cols], minlength=e)
 
 
 class Jumps:
