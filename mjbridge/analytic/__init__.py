@@ -20,7 +20,7 @@ import numba
 _SOURCES = ("../core.py", "hybrid.py", "fast.py", "individual.py", "deck.py", "../controller.py",
             "../lateral.py", "../surfaces/*.py", "../walkers/*.py", "../mujoco/kernels.py",
             "../mujoco/native.py", "../mujoco/jumps.py", "../mujoco/body_legs.py",
-            "../mujoco/body_pelvis.py", "../mujoco/body_jointed.py")
+            "../mujoco/body_pelvis.py", "../mujoco/body_jointed.py", "../mujoco/bodies.py")
 
 
 def source_files() -> list[Path]:
