@@ -552,13 +552,7 @@ class Deferred:
         if self.walkers is not None:
             return self._take_bodies(runner, cands, t0, hs)
         m, d = c.m, c.d
-        s0 = c.state0
-        qpos0 = s0[1:1 + self.nq]
-        qvel0 = s0[1 + self.nq:1 + self.nq + self.nv]
-        x0, v0 = float(qpos0[self.xq]), float(qvel0[self.xv])
-        x1, v1 = float(d.qpos[self.xq]), float(d.qvel[self.xv])
-        t1 = float(d.time)
-        frame = (t0, x0, v0, (v1 - v0) / hs)
+        qpos0, qvel0, x1, v1, t1, frame = self._step_frame(t0, hs)
         a = self.alone.crowd
         done = []
         n_events = 0
@@ -602,21 +596,10 @@ class Deferred:
             rows = rows.copy()
             rows[:, core.F_BIPED] = j
             runner._log(rows)
-        self.counts["deferred_steps"] += 1
-        self.counts["deferred_events"] += n_events
-        c.counts["events"] += n_events
-        if not heel:
-            return True
-        d.qpos[self.xq] += dx / self.deck_mass
-        d.qvel[self.xv] += dp / self.deck_mass
-        # every leg's length rate (the deck's change, the moved walkers') projected once
-        mujoco.mj_fwdPosition(m, d)
-        impulse, rate = c.project(c.all_legs)
-        work = 0.5 * impulse / cm.mass[c._owners] * rate
-        pos = work > 0.0
-        c.extra_work[c._owners[pos], 0] += work[pos]
-        c.extra_work[c._owners[~pos], 1] += work[~pos]
-        c.scan.fp[kn.FP_HAS_PREV] = 0.0
+        self._count(n_events)
+        if heel:
+            # every leg's length rate (the deck's change, the moved walkers') projected once
+            self._correct_deck(dx, dp, c.all_legs, c._owners)
         return True
 
     def _take_bodies(self, runner: eng.Runner, cands, t0: float, hs: float) -> bool:
@@ -627,13 +610,7 @@ class Deferred:
         heel strike's)."""
         c = self.c
         m, d = c.m, c.d
-        s0 = c.state0
-        qpos0 = s0[1:1 + self.nq]
-        qvel0 = s0[1 + self.nq:1 + self.nq + self.nv]
-        x0, v0 = float(qpos0[self.xq]), float(qvel0[self.xv])
-        x1, v1 = float(d.qpos[self.xq]), float(d.qvel[self.xv])
-        t1 = float(d.time)
-        frame = (t0, x0, v0, (v1 - v0) / hs)
+        qpos0, qvel0, x1, v1, t1, frame = self._step_frame(t0, hs)
         done = []
         n_events = 0
         for j in sorted({j for _, j, *_ in cands}):
@@ -665,20 +642,43 @@ class Deferred:
             rows = rows.copy()
             rows[:, core.F_BIPED] = j
             runner._log(rows)
-        self.counts["deferred_steps"] += 1
-        self.counts["deferred_events"] += n_events
-        c.counts["events"] += n_events
-        d.qpos[self.xq] += dx / self.deck_mass
-        d.qvel[self.xv] += dp / self.deck_mass
+        self._count(n_events)
         # every leg's length rate and the body's pins projected once (the heel strike's map)
-        mujoco.mj_fwdPosition(m, d)
         active = c.active_legs()
         owner = (c._owners if active is c.all_legs
                  else np.array([c.biped_of_tendon[int(t)] for t in active], dtype=np.int64))
-        impulse, rate = c.project(active)
+        self._correct_deck(dx, dp, active, owner)
+        return True
+
+    def _step_frame(self, t0: float, hs: float):
+        """The step start's qpos and qvel (views into the saved state), the deck's position
+        and velocity at the step's end, its end time, and the deck frame ``(t0, X0, Xdot0, A)``
+        of constant acceleration over the step."""
+        d, s0 = self.c.d, self.c.state0
+        qpos0 = s0[1:1 + self.nq]
+        qvel0 = s0[1 + self.nq:1 + self.nq + self.nv]
+        x0, v0 = float(qpos0[self.xq]), float(qvel0[self.xv])
+        x1, v1 = float(d.qpos[self.xq]), float(d.qvel[self.xv])
+        return qpos0, qvel0, x1, v1, float(d.time), (t0, x0, v0, (v1 - v0) / hs)
+
+    def _count(self, n_events: int) -> None:
+        self.counts["deferred_steps"] += 1
+        self.counts["deferred_events"] += n_events
+        self.c.counts["events"] += n_events
+
+    def _correct_deck(self, dx: float, dp: float, legs: np.ndarray, owner: np.ndarray) -> None:
+        """The deck takes the walkers' lateral first-moment and momentum changes ``dx``,
+        ``dp`` (legs are internal forces), then one projection of ``legs`` (their owners
+        ``owner``) with the body's extra rows; each leg's work is counted as the exact
+        projection's."""
+        c = self.c
+        m, d = c.m, c.d
+        d.qpos[self.xq] += dx / self.deck_mass
+        d.qvel[self.xv] += dp / self.deck_mass
+        mujoco.mj_fwdPosition(m, d)
+        impulse, rate = c.project(legs)
         work = 0.5 * impulse / c.cmj.mass[owner] * rate
         pos = work > 0.0
         c.extra_work[owner[pos], 0] += work[pos]
         c.extra_work[owner[~pos], 1] += work[~pos]
         c.scan.fp[kn.FP_HAS_PREV] = 0.0
-        return True

@@ -402,8 +402,8 @@ def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
     retried = True
     while retried and errors and found:
         retried = False
-        for key in sorted(errors, key=lambda k: _gap(k, found, scale)):
-            near = min(found, key=lambda s: float(np.abs((np.array(s) - key) * scale).max()))
+        for key in sorted(errors, key=lambda k: min(_gap(k, s, scale) for s in found)):
+            near = min(found, key=lambda s: _gap(key, s, scale))
             try:
                 x, r, it, _ = _newton(body, *key, h, start=_unknowns_of(found[near]))
             except MjbridgeError:
@@ -417,9 +417,9 @@ def body_gaits(body: str, walkers: tuple[tuple[float, float], ...], h: float
     return tuple(found[key] for key in walkers)
 
 
-def _gap(key: tuple[float, float], found: dict, scale: np.ndarray) -> float:
-    """The scaled distance from walker ``key`` to the nearest solved one."""
-    return min(float(np.abs((np.array(s) - key) * scale).max()) for s in found)
+def _gap(a: tuple[float, float], b: tuple[float, float], scale: np.ndarray) -> float:
+    """The scaled distance between walkers ``a`` and ``b`` (their ``(f, v)``)."""
+    return float(np.abs((np.array(a) - b) * scale).max())
 
 
 def _unknowns_of(g: BodyGait) -> np.ndarray:
