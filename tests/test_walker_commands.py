@@ -412,6 +412,31 @@ def test_reproduce_models_report_updates_its_rows_in_place(tmp_path):
         assert any(ln.startswith(f"- **{claim}** ({verdict.strip('*')}):") for ln in lines)
 
 
+def test_models_crowd_onset_counts_a_fall_from_a_moving_deck_as_motion():
+    """A P-group run stops at its first fall: a fall on a deck that moved (RMS before it at
+    least the rest level) is an N in motion, a fall on a deck at rest is not, and a fall never
+    ends the search for the first N in motion. The row says where the falls begin."""
+    from mjbridge.experiments.paper import _crowd_onset, _first_fall
+    from mjbridge.experiments.report import _crowd_runs
+    from mjbridge.onset import REST_RMS
+
+    def run(regime, rms, falls=()):
+        return {"regime": regime, "bridge_rms": rms,
+                "fallen": [{"biped": b, "time": t, "reason": "r"} for b, t in falls]}
+
+    ns = [25, 50, 75, 100]
+    crowd = [run("rest", 0.1 * REST_RMS), run("fell", 0.5 * REST_RMS, [(3, 40.0)]),
+             run("fell", 70 * REST_RMS, [(9, 900.0), (2, 800.0)]), run("periodic", 0.05)]
+    assert _crowd_onset(ns, crowd) == 75  # not 50 (a fall at rest), nor None (falls below 75)
+    assert _crowd_onset(ns[:2], crowd[:2]) is None
+    assert _first_fall(crowd[2]) == {"time": 800.0, "walker": 2, "reason": "r"}
+    md = {"N": ns, "onset_N": 75, "first_fall": [_first_fall(r) for r in crowd],
+          "rms_m": [0.0, 0.0, 0.07, 0.05], "order_parameter": [0.1, 0.2, 0.6, 0.9]}
+    text = _crowd_runs(md)
+    assert text.startswith("first N in motion 75; a walker fell at N = 50 and runs at N = 50, 75")
+    assert text.endswith("at N = 100: RMS 0.05 m, lateral order 0.9")
+
+
 # --------------------------------------------------------------------------- critical per mode
 def test_critical_per_mode_of_a_span_is_the_damping_weighted_by_the_mode_shape(capsys):
     """hof's closed-form damping c at NL1's frequency: walkers standing at mid-span see

@@ -30,6 +30,7 @@ from mjbridge.experiments.workers import (
     simulate_point,
 )
 from mjbridge.limits import check_run
+from mjbridge.onset import REST_RMS
 from mjbridge.params import SPEED_RELATIONS, Gains, Scenario, SurfaceParams
 from mjbridge.presets import preset
 
@@ -1099,6 +1100,28 @@ def _si(x, kind):
     return None if x is None else float(units.to_si(x, kind))
 
 
+def _first_fall(summary: dict) -> dict | None:
+    """A crowd run's first fall (``{"time", "walker", "reason"}``), None if nobody fell."""
+    if not summary.get("fallen"):
+        return None
+    f = min(summary["fallen"], key=lambda f: f["time"])
+    return {"time": f["time"], "walker": f["biped"], "reason": f["reason"]}
+
+
+def _crowd_onset(ns, crowd) -> int | None:
+    """The first N of a crowd sweep whose deck moved. A run that stopped at a walker's fall
+    (a P-group run ends at its first fall, a group of one walker included) has no steady
+    regime; its deck moved if its RMS before the fall (``bridge_rms``, the window before it
+    stopped) reached ``REST_RMS``. Unlike :func:`_onset`, a fall does not end the search: it is
+    an outcome of that N, and a crowd that falls because its deck moved is in motion."""
+    for n, r in zip(ns, crowd, strict=True):
+        moved = (r["bridge_rms"] >= REST_RMS if r["regime"] == "fell"
+                 else r["regime"] != "rest")
+        if moved:
+            return n
+    return None
+
+
 def models(ctx: Context) -> dict:
     """Every registered walker model on one deck, with the same measures (issue 13).
 
@@ -1171,6 +1194,7 @@ def models(ctx: Context) -> dict:
         at = {m: next((r for r in curves[m] if r["frequency_hz"] == deck_hz), None)
               for m in methods}
         regimes = [r["regime"] for r in crowd]
+        falls = [_first_fall(r) for r in crowd]
         out_models[name] = {
             "title": model.title, "engines": list(model.engines), "phases": list(model.phases),
             "closed_form": model.closed_form, "damping": curves,
@@ -1179,7 +1203,9 @@ def models(ctx: Context) -> dict:
             "rms_m": [_si(r["bridge_rms"], "length") for r in crowd],
             "order_parameter": [r["lateral_order_parameter_mean"] for r in crowd],
             "regime": regimes, "fallen": [len(r["fallen"]) for r in crowd],
-            "onset_N": _onset(ns, regimes)[0]}
+            "first_fall": falls, "end_time": [r["end_time"] for r in crowd],
+            "onset_N": _crowd_onset(ns, crowd),
+            "fell_from_N": next((n for n, f in zip(ns, falls, strict=True) if f), None)}
         row = {"model": name,
                **{f"damping_ns_per_m ({m})": (at[m] or {}).get("damping_ns_per_m")
                   for m in methods},
@@ -1190,6 +1216,7 @@ def models(ctx: Context) -> dict:
                **{f"n_crit_error {lab}": c.get("error")
                   for lab, c in zip(labels, crit, strict=True)},
                "onset_N (crowd runs)": out_models[name]["onset_N"],
+               "fell_from_N (crowd runs)": out_models[name]["fell_from_N"],
                "rms_m at largest N": out_models[name]["rms_m"][-1]}
         table.append(row)
     fixed = {"deck": cr.deck_dict(deck), "damping_amplitude_m": _si(DAMPING_AMPLITUDE, "length"),

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 
 from mjbridge import units
+from mjbridge.analysis.measures import STEADY_WINDOW
 from mjbridge.files import write_text
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
@@ -75,6 +76,26 @@ def _agree(crit: dict) -> bool | None:
                for _, b, eb in found[i + 1:])
 
 
+def _crowd_runs(md: dict) -> str:
+    """A walker model's crowd runs in words: the first N in motion, its falls (a fall is an
+    outcome: a run of groups stops at its first), and the RMS and lateral order at the largest
+    N (of the time before its fall, where one ended it)."""
+    ns, falls = md["N"], md.get("first_fall") or [None] * len(md["N"])
+    fell = [(n, f) for n, f in zip(ns, falls, strict=True) if f]
+    text = f"first N in motion {md['onset_N'] if md['onset_N'] is not None else 'none'}"
+    if fell:
+        n0, f0 = fell[0]
+        every = (" every run from there" if [n for n, _ in fell] == [n for n in ns if n >= n0]
+                 else f" runs at N = {', '.join(str(n) for n, _ in fell)}")
+        text += (f"; a walker fell at N = {n0} and{every} stopped at its first fall (at "
+                 f"N = {n0}: t = {_f(f0['time'], 4)}, {f0['reason']})")
+    last = falls[-1]
+    when = (f" in the {STEADY_WINDOW:g} time units before its fall at t = {_f(last['time'], 4)}"
+            if last else "")
+    return (f"{text}; at N = {ns[-1]}{when}: RMS {_f(md['rms_m'][-1], 3)} m, lateral order "
+            f"{_f(md['order_parameter'][-1], 3)}")
+
+
 def models_rows(m: dict) -> list[tuple]:
     """The report rows of ``mjbridge reproduce models``: one per walker model."""
     fx = m["fixed"]
@@ -101,9 +122,7 @@ def models_rows(m: dict) -> list[tuple]:
 
         crit = "; ".join(f"{lab} {shown(c)}" for lab, c in md["critical"].items())
         ours = (f"damping per walker at {dk['frequency_hz']:.4g} Hz: {'; '.join(at.values())}. "
-                f"N_crit: {crit}. Crowd runs: first N in motion {md['onset_N']}, RMS at "
-                f"N = {md['N'][-1]} {_f(md['rms_m'][-1], 3)} m, lateral order "
-                f"{_f(md['order_parameter'][-1], 3)}")
+                f"N_crit: {crit}. Crowd runs: {_crowd_runs(md)}")
         ok = _agree(md["critical"])
         rows.append((f"(walker models) {name}: damping and critical crowd on the Millennium deck",
                      "-", ours, f"`mjbridge reproduce models`; `mjbridge critical --walker "
