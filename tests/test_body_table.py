@@ -131,7 +131,7 @@ def test_report_shows_falls_as_outcomes_and_checks_the_walking_bodies():
     lines = bodies_table_lines(_table(10.0))
     jointed = next(ln for ln in lines if ln.startswith("| `jointed`"))
     assert "falls (no damping measured)" in jointed and "falls at N = 4" in jointed
-    assert "(a biped fell)" in jointed and "falls by seed [0, 3]" in jointed
+    assert "(a biped fell)" in jointed and "walkers fell: 0, 3 (by seed)" in jointed
     assert jointed.split(" | ")[2] == "falls"
     assert bodies_table_row(_table(10.0))[5] == "reproduced"
     assert bodies_table_row(_table(1.0))[5] == "partly"

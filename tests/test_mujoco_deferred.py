@@ -220,3 +220,32 @@ def test_auto_rule_takes_bodies_and_refuses_a_foreign_hook():
     assert deferred.unfit(deck) == "a per-step hook other than the body model's is set"
     with pytest.raises(MjbridgeError, match="per-step hook"):
         deferred.chosen(deck, "deferred")
+
+
+def _footstep_gap(body: str, timestep: float) -> tuple[float, float]:
+    """Exact against deferred events for ``body``'s four walkers on the light deck at
+    ``timestep``: the largest difference of a footstep's time and of the deck's displacement."""
+    sc = _body_crowd(body, **{"run.timestep": timestep, "run.sample_interval": 0.1})
+    exact = simulate_individual(sc, coupling="exact")
+    late = simulate_individual(sc, coupling="deferred")
+    assert not exact.falls and not late.falls
+    np.testing.assert_array_equal(late.footsteps[:, core.F_BIPED],
+                                  exact.footsteps[:, core.F_BIPED])
+    return (float(np.abs(late.footsteps[:, core.F_TIME] - exact.footsteps[:, core.F_TIME]).max()),
+            float(np.abs(late.bridge_x - exact.bridge_x).max()))
+
+
+@pytest.mark.parametrize("body", [pytest.param("legs"),
+                                  *(pytest.param(b, marks=pytest.mark.slow)
+                                    for b in BODIES if b != "legs")])
+def test_exact_and_deferred_events_converge_together_with_the_timestep(body):
+    """Both handlings discretize the same hybrid flow: the exact one re-steps the whole crowd
+    at each event (a body's controls sampled at those re-steps), the deferred one takes each
+    event's walker alone and gives the deck its impulses at most one step late (error
+    O(h) per event, the bound above). Their difference is therefore at least first order in
+    h: halving the timestep at least halves the largest difference of a footstep's time and
+    of the deck's displacement (measured: about second order; `legs`, whose swing servos hold
+    their controls over a step, has the largest footstep difference of the bodies)."""
+    h = Scenario().run.timestep
+    (t1, x1), (t2, x2) = _footstep_gap(body, h), _footstep_gap(body, h / 2)
+    assert 0.0 < t2 <= 0.5 * t1 and 0.0 < x2 <= 0.5 * x1

@@ -192,7 +192,7 @@ def _ramp_cell(r: dict | None, fixed: dict) -> str:
         text += f"; stopped at the onset's confirmation, t = {', '.join(stopped)}"
     text += ")"
     if any(r["falls_by_seed"]):
-        text += f", falls by seed {r['falls_by_seed']}"
+        text += f"; walkers fell: {', '.join(str(n) for n in r['falls_by_seed'])} (by seed)"
     if r.get("engine_stopped_seeds"):
         text += (f"; the engine stopped the run of seed "
                  f"{', '.join(str(s) for s in r['engine_stopped_seeds'])} (its error record)")

@@ -591,9 +591,12 @@ def keep_momentum(crowd, j: int, before: np.ndarray) -> None:
 def pin_toe_rates(crowd, j: int, toe: int, dofs: np.ndarray) -> None:
     """Set biped ``j``'s stance-leg joint rates ``dofs`` so that its toe site ``toe`` moves with
     its (moving) foot site: the pinned foot's velocity constraint, solved for that leg's joints
-    with the other rates held (for a body whose stance leg is a pinned multi-joint link)."""
+    with the other rates held (for a body whose stance leg is a pinned multi-joint link).
+
+    Needs the positions computed (``mj_kinematics`` and ``mj_comPos``, as ``mj_forward`` leaves
+    them) and nothing that depends on velocities, so a loop over the walkers that changes only
+    rates computes them once, not once per walker."""
     m, d = crowd.m, crowd.d
-    mujoco.mj_forward(m, d)
     jt = site_jacobian(m, d, toe)
     jf = site_jacobian(m, d, crowd.cmj.foot_site[j])
     d.qvel[dofs] = 0.0

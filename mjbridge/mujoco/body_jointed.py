@@ -593,9 +593,10 @@ class JointedRuntime(BodyRuntime):
         tangent to the leg sphere allows, the stance toe pinned, the swing leg on its rates."""
         cr = self.crowd
         m, d, c = cr.m, cr.d, cr.cmj
+        # Only rates change here: the positions computed on entry (recentre's mj_forward) and
+        # by each pass's mj_forward hold for every walker's pin.
         for _ in range(60):
             for j in range(cr.p):
-                mujoco.mj_forward(m, d)
                 self._pin_velocity(j)
                 d.qvel[self.dadr[j, 1 - self._stance(j)]] = (self.swing(j)[1]
                                                              + self._swing_error(j)[3:])
@@ -619,7 +620,6 @@ class JointedRuntime(BodyRuntime):
             if worst < 1e-13:
                 break
         for j in range(cr.p):
-            mujoco.mj_forward(m, d)
             self._pin_velocity(j)
         mujoco.mj_forward(m, d)
 

@@ -402,8 +402,7 @@ class LegsRuntime(BodyRuntime):
                 d.qvel[c.root_dof[j]] += err
             if worst < MATCH_TOL:
                 break
-            for j in range(cr.p):
-                mujoco.mj_forward(m, d)
+            for j in range(cr.p):  # rates only: the positions computed above hold
                 self._pin_velocity(j)
                 d.qvel[self.dadr[j, 1 - self.stance[j]]] = self.swing_motion(j)[1]
         mujoco.mj_forward(m, d)
