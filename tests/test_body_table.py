@@ -207,3 +207,26 @@ def test_a_ramp_stopped_at_its_onset_says_so_and_has_no_final_crowd():
     ramp.update({"pedestrians_final": [260.0, None], "stop_reason": [None, "onset found"]})
     row = next(ln for ln in bodies_table_lines(bd) if ln.startswith("| `point-mass`"))
     assert "the ramp reached N = 260" in row
+
+
+def test_a_ramp_on_another_schedule_is_not_shown_as_this_tables_onsets():
+    """A row's ramp that ran on another schedule than the table's (its own recorded schedule
+    differs; or, recording none, a run ended before the table's duration with no reason: a ramp
+    runs to its duration unless its onset or its engine stopped it) says so, not 'none'."""
+    bd = _table(10.0, onsets=(None, None))
+    ramp = bd["comparison"]["rows"]["point-mass"]["ramp"]
+    ramp.update({"pedestrians_final": [6.0, 6.0], "end_time": [50.0, 50.0]})
+    ramp.pop("schedule", None)
+    ramp.pop("stop_reason", None)
+
+    def cell():
+        row = next(ln for ln in bodies_table_lines(bd) if ln.startswith("| `point-mass`"))
+        return row.split(" | ")[7]
+
+    assert cell() == "not run on this schedule yet (a shorter ramp, to N = 6)"
+    ramp["end_time"] = [60.0, 60.0]  # the table's duration: its onsets (none) are shown
+    assert cell().startswith("none, none (seeds 1, 2")
+    ramp["schedule"] = {"start": 4, "add": 4, "every": 10, "duration": 60}
+    assert cell().startswith("not run on this schedule yet")
+    ramp["schedule"]["every"] = 20
+    assert cell().startswith("none, none (seeds 1, 2")

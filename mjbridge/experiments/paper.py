@@ -1050,6 +1050,8 @@ def body_table(ctx: Context, names, *, sweep=None, columns=BODY_COLUMNS) -> dict
                                   "stop_reason": [r.get("stop_reason") for r in ramp],
                                   "wall_seconds": [r["wall_seconds"] for r in ramp],
                                   "walker_time": walker_time,
+                                  "schedule": {"start": start, "add": add, "every": every,
+                                               "duration": ramp_duration},
                                   "series": [r["series"] for r in ramp]}
             rows[name]["cost_individual_s"] = float(np.mean(cost)) if cost else None
     for name in everyone:

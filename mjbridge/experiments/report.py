@@ -177,9 +177,26 @@ def _damping_cell(r: dict | None) -> str:
     return f"{_f(r['damping_ns_per_m'], 4)}{err}"
 
 
+def _on_schedule(r: dict, fixed: dict) -> bool:
+    """Whether a row's ramp ran on the table's schedule (``fixed["ramp"]``): its own schedule
+    where it records one; else some run reached the schedule's duration or was stopped for a
+    reason (a ramp runs to its duration unless its onset or its engine stops it)."""
+    want = fixed.get("ramp") or {}
+    if "schedule" in r:
+        return all(r["schedule"].get(k) == want.get(k) for k in ("start", "add", "every",
+                                                                 "duration"))
+    reasons = r.get("stop_reason") or [None] * len(r["end_time"])
+    return bool(r.get("engine_stopped_seeds")) or any(
+        why is not None or t >= want.get("duration", 0.0) - 1e-9
+        for t, why in zip(r["end_time"], reasons, strict=True))
+
+
 def _ramp_cell(r: dict | None, fixed: dict) -> str:
     if r is None:
         return "-"
+    if not _on_schedule(r, fixed):
+        return "not run on this schedule yet (a shorter ramp, to N = " + _f(max(
+            (n for n in r["pedestrians_final"] if n is not None), default=None)) + ")"
     onsets = ", ".join(_f(n) if n is not None else "none" for n in r["onset_N_by_seed"])
     # (a run stopped at its onset has no final crowd: it did not run to the ramp's end)
     reach = max((n for n in r["pedestrians_final"] if n is not None), default=None)
