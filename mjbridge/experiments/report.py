@@ -186,7 +186,7 @@ def _on_schedule(r: dict, fixed: dict) -> bool:
         return all(r["schedule"].get(k) == want.get(k) for k in ("start", "add", "every",
                                                                  "duration"))
     reasons = r.get("stop_reason") or [None] * len(r["end_time"])
-    return bool(r.get("engine_stopped_seeds")) or any(
+    return not r["end_time"] or bool(r.get("engine_stopped_seeds")) or any(
         why is not None or t >= want.get("duration", 0.0) - 1e-9
         for t, why in zip(r["end_time"], reasons, strict=True))
 
