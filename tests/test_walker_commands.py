@@ -187,8 +187,15 @@ def test_growth_rate_is_linear_in_the_crowd_near_threshold():
 # common phase is neutral. Other seeds move the crossing but not below the gap: at N = 116 the
 # rate is +1.8e-3, +3.3e-3, -4.6e-4, -1.7e-3, +1.4e-3 (seeds 0-4, errors ~3e-5), at 140 it is
 # +1.4e-3, +3.2e-4, +1.7e-5 +- 2.2e-5, +1.5e-3 (seeds 1-4), so each seed's crossing lies between
-# about 100 and 140, below 149 (closed form) and 154 (simulated damping). A measured
-# disagreement, kept visible until it is explained.
+# about 100 and 140, below 149 (closed form) and 154 (simulated damping). Nested crowds (walker k
+# the same in every N: its own stream for its frequency and phase) make the rates monotone in N
+# (seed 0: -1.4e-3, -9.7e-4, -1.4e-4, +8.4e-5 at 100, 116, 130, 154) but keep the seeds apart
+# (seeds 1 and 2 already grow at 130: +4.4e-4, +1.2e-3). What sets a drawn crowd's threshold is
+# its sampled density of frequencies at the deck's, which a crowd of ~130 draws samples with a
+# large error; at the quantile frequencies (no sampling error) the simulated threshold is the
+# closed form's within 3 % (test_walker_phase's test_critical_crowd_by_simulation_matches_the_
+# closed_form). The simulation's stated error (its bracket and fit) leaves that sampling
+# spread out, so this stays a measured disagreement until the error includes it.
 PHASE_SIMULATION = pytest.mark.xfail(
     strict=True, raises=AssertionError,
     reason="phase: simulation 116 +- 11 against damping 154.2 +- 12.5 (non-monotone rates in N)")
