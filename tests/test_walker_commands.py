@@ -191,7 +191,7 @@ def test_growth_rate_is_linear_in_the_crowd_near_threshold():
 # the same in every N: its own stream for its frequency and phase) make the rates monotone in N
 # (seed 0: -1.4e-3, -9.7e-4, -1.4e-4, +8.4e-5 at 100, 116, 130, 154) but keep the seeds apart
 # (seeds 1 and 2 already grow at 130: +4.4e-4, +1.2e-3). What sets a drawn crowd's threshold is
-# its sampled density of frequencies at the deck's, which a crowd of ~130 draws samples with a
+# (most likely) its sampled density of frequencies at the deck's, which ~130 draws sample with a
 # large error; at the quantile frequencies (no sampling error) the simulated threshold is the
 # closed form's within 3 % (test_walker_phase's test_critical_crowd_by_simulation_matches_the_
 # closed_form). The simulation's stated error (its bracket and fit) leaves that sampling
