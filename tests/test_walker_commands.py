@@ -184,7 +184,7 @@ def test_growth_rate_is_linear_in_the_crowd_near_threshold():
 # The phase oscillators' simulation N_crit (116 +- 11, each walker its own, 800 time units) lies
 # below their damping N_crit (154.2 +- 12.5): their growth rates are not monotone in N (-0.0012 at
 # 115, +0.0018 at 116, +0.00027 at 121), each N drawing a new crowd whose perturbation along the
-# common phase is neutral. Other seeds move the crossing but not below the gap: at N = 116 the
+# common phase is neutral. Other seeds move the crossing but do not close the gap: at N = 116 the
 # rate is +1.8e-3, +3.3e-3, -4.6e-4, -1.7e-3, +1.4e-3 (seeds 0-4, errors ~3e-5), at 140 it is
 # +1.4e-3, +3.2e-4, +1.7e-5 +- 2.2e-5, +1.5e-3 (seeds 1-4), so each seed's crossing lies between
 # about 100 and 140, below 149 (closed form) and 154 (simulated damping). Nested crowds (walker k
