@@ -203,6 +203,13 @@ def test_a_ramp_stopped_at_its_onset_says_so_and_has_no_final_crowd():
     row = next(ln for ln in lines if ln.startswith("| `point-mass`"))
     assert "146, 143 (seeds 1, 2; stopped at the onset's confirmation, t = 4665, 4760)" in row
     assert any("(a body stops at its onset)" in ln for ln in lines)
+    # with its sampled crowd, the crowd on the deck when the level was crossed: the stop comes
+    # ONSET_SUSTAIN (300) after that crossing, at t = 4365 and 4460
+    t = [float(k) for k in range(4800)]
+    ramp["series"] = [{"t": t, "envelope": [0.0] * len(t),
+                       "crowd_size": [50.0 + 10 * (x // 297) for x in t]} for _ in range(2)]
+    row = next(ln for ln in bodies_table_lines(bd) if ln.startswith("| `point-mass`"))
+    assert "; the level crossed with N = 190, 200 on the deck)" in row
     ramp["onset_N_by_seed"] = [None, None]  # no onset: the ramp's reach from the runs that ended
     ramp.update({"pedestrians_final": [260.0, None], "stop_reason": [None, "onset found"]})
     row = next(ln for ln in bodies_table_lines(bd) if ln.startswith("| `point-mass`"))

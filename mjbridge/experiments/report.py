@@ -12,6 +12,7 @@ from pathlib import Path
 from mjbridge import units
 from mjbridge.analysis.measures import STEADY_WINDOW
 from mjbridge.files import write_text
+from mjbridge.onset import ONSET_SUSTAIN
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 
@@ -191,6 +192,23 @@ def _on_schedule(r: dict, fixed: dict) -> bool:
         for t, why in zip(r["end_time"], reasons, strict=True))
 
 
+def _crowds_at_crossing(r: dict) -> list[str]:
+    """The crowd on the deck when each stopped run's envelope crossed the onset level: the
+    confirmation stops a run ``ONSET_SUSTAIN`` after the crossing it confirms, and the onset
+    itself is dated back to where the growth that reached the level began (:mod:`mjbridge.
+    onset`), so the two crowds say how long that growth took. Read from the run's sampled
+    crowd size; empty where a run kept no series."""
+    out, runs = [], r.get("series") or []
+    for k, (t, why) in enumerate(zip(r["end_time"], r.get("stop_reason") or [], strict=False)):
+        series = runs[k] if k < len(runs) else None
+        if why != "onset found" or not series or not series.get("crowd_size"):
+            continue
+        cut = t - ONSET_SUSTAIN
+        at = max((i for i, tt in enumerate(series["t"]) if tt <= cut + 1e-9), default=0)
+        out.append(_f(series["crowd_size"][at]))
+    return out
+
+
 def _ramp_cell(r: dict | None, fixed: dict) -> str:
     if r is None:
         return "-"
@@ -207,6 +225,9 @@ def _ramp_cell(r: dict | None, fixed: dict) -> str:
                                          strict=False) if why == "onset found"]
     if stopped:
         text += f"; stopped at the onset's confirmation, t = {', '.join(stopped)}"
+        crossed = _crowds_at_crossing(r)
+        if crossed:
+            text += f"; the level crossed with N = {', '.join(crossed)} on the deck"
     text += ")"
     if any(r["falls_by_seed"]):
         text += f"; walkers fell: {', '.join(str(n) for n in r['falls_by_seed'])} (by seed)"
