@@ -6,7 +6,9 @@
 Runs :func:`mjbridge.experiments.paper.bodies` for the named bodies alone (their nominal gait,
 rigid-ground multipliers, bridge runs and comparison row, with the settings of the saved table)
 and puts them in place of those bodies' entries in ``OUT/bodies.json``, which is written whole;
-every other row, the anchors and the walker model's row stay as they were. The figures are drawn
+every other row, the anchors and the walker model's row stay as they were. The rows go into the
+table as saved when the run ends (under a lock of ``OUT/bodies.json.lock``), so runs for other
+rows at once keep each other's rows. The figures are drawn
 again from the saved file and the report's bodies rows and section rewritten from it
 (:func:`mjbridge.experiments.report.update_bodies`). ``meta.rows_updated`` records which rows
 were recomputed and how long each took.
@@ -26,6 +28,8 @@ interruption and finished points are read back, an interrupted ramp resumed from
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import json
 import sys
 import time
@@ -42,19 +46,39 @@ KEYS = ("headline", "models", "gaits", "comparison", "meta")
 ROW_IDENTITY = ("engine", "walker", "body", "damping_method")
 
 
-def _columns(ctx: Context, data: dict, names: list[str], columns: list[str]) -> None:
-    """Put ``columns`` of ``names``' rows, recomputed, into the saved table ``data``."""
-    rows = data["comparison"]["rows"]
-    missing = [n for n in names if n not in rows]
+def _has_rows(data: dict, names: list[str]) -> None:
+    missing = [n for n in names if n not in data["comparison"]["rows"]]
     if missing:
         raise MjbridgeError(f"no saved row for {', '.join(missing)}: recompute whole rows")
-    new = body_table(ctx, tuple(names), columns=tuple(columns))["rows"]
+
+
+def _put_columns(data: dict, names: list[str], new: dict) -> None:
+    """Put the recomputed columns ``new`` (rows by name) of ``names`` into the saved table."""
+    _has_rows(data, names)
+    rows = data["comparison"]["rows"]
     for name in names:
         for key, value in new[name].items():
             if key == "critical":
                 rows[name].setdefault("critical", {}).update(value)
             elif key not in ROW_IDENTITY:
                 rows[name][key] = value
+
+
+def _put_rows(data: dict, names: list[str], new: dict) -> None:
+    """Put whole recomputed rows (``bodies``' result ``new``) of ``names`` into the table."""
+    for name in names:
+        for key in ("headline", "models", "gaits"):
+            data[key][name] = new[key][name]
+        data["comparison"]["rows"][name] = new["comparison"]["rows"][name]
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    """An exclusive lock of ``path``'s lock file (POSIX flock): runs for other rows at once
+    (each takes hours) put their rows into the table one after the other."""
+    with open(path.with_name(path.name + ".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
 
 
 def _saved(path: Path, quick: bool) -> dict:
@@ -91,18 +115,20 @@ def main(argv=None) -> int:
         ctx = Context(quick=args.quick, jobs=args.jobs, cache_dir=store, preset=preset)
         start = time.perf_counter()
         if args.columns:
-            _columns(ctx, data, args.names, args.columns)
+            _has_rows(data, args.names)
+            new = body_table(ctx, tuple(args.names), columns=tuple(args.columns))["rows"]
         else:
             new = bodies(ctx, tuple(args.names))
-            for name in args.names:
-                for key in ("headline", "models", "gaits"):
-                    data[key][name] = new[key][name]
-                data["comparison"]["rows"][name] = new["comparison"]["rows"][name]
         wall = time.perf_counter() - start
-        data["meta"].setdefault("rows_updated", {}).update(
-            {name: {"wall_seconds": wall, "with": list(args.names),
-                    "columns": list(args.columns or BODY_COLUMNS)} for name in args.names})
-        write_text(path, json.dumps(data, indent=1))
+        with _locked(path):
+            # the table as saved now, not as read at the start: another run may have put its
+            # rows in meanwhile
+            data = _saved(path, args.quick)
+            (_put_columns if args.columns else _put_rows)(data, args.names, new)
+            data["meta"].setdefault("rows_updated", {}).update(
+                {name: {"wall_seconds": wall, "with": list(args.names),
+                        "columns": list(args.columns or BODY_COLUMNS)} for name in args.names})
+            write_text(path, json.dumps(data, indent=1))
         saved = json.loads(path.read_text(encoding="utf-8"))
         figures.PLOTTERS["bodies"](saved, args.out / "bodies.png")
         update_bodies(args.out, args.report)

@@ -237,3 +237,35 @@ def test_a_ramp_on_another_schedule_is_not_shown_as_this_tables_onsets():
     assert cell().startswith("not run on this schedule yet")
     ramp["schedule"]["every"] = 20
     assert cell().startswith("none, none (seeds 1, 2")
+
+
+def test_body_rows_puts_its_rows_into_the_table_as_saved_when_it_ends(tmp_path, monkeypatch):
+    """Two runs of scripts/body_rows.py for different rows at once (each takes hours) keep each
+    other's rows: a run puts its recomputed columns into the table as saved when it ends, not
+    into the copy it read at its start."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "body_rows.py"
+    spec = importlib.util.spec_from_file_location("body_rows", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    table = tmp_path / "bodies.json"
+    rows = {"legs": {"engine": "mujoco", "ramp": "old legs"},
+            "jointed": {"engine": "mujoco", "ramp": "old jointed"}}
+    table.write_text(json.dumps({"headline": {}, "models": {}, "gaits": {},
+                                 "comparison": {"rows": rows}, "meta": {"quick": True}}))
+
+    def other_run_ends_meanwhile(ctx, names, columns):
+        saved = json.loads(table.read_text())
+        saved["comparison"]["rows"]["jointed"]["ramp"] = "new jointed"
+        table.write_text(json.dumps(saved))
+        return {"rows": {n: {"engine": "mujoco", "ramp": f"new {n}"} for n in names}}
+
+    monkeypatch.setattr(mod, "body_table", other_run_ends_meanwhile)
+    monkeypatch.setattr(mod, "update_bodies", lambda out, report: None)
+    monkeypatch.setitem(mod.figures.PLOTTERS, "bodies", lambda data, png: None)
+    assert mod.main(["legs", "--columns", "ramp", "--quick", "--out", str(tmp_path)]) == 0
+    saved = json.loads(table.read_text())["comparison"]["rows"]
+    assert saved["legs"]["ramp"] == "new legs" and saved["jointed"]["ramp"] == "new jointed"
