@@ -12,7 +12,7 @@ from pathlib import Path
 from mjbridge import units
 from mjbridge.analysis.measures import STEADY_WINDOW
 from mjbridge.files import write_text
-from mjbridge.onset import ONSET_SUSTAIN
+from mjbridge.onset import ONSET_FOUND, ONSET_SUSTAIN
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
 
@@ -201,7 +201,7 @@ def _crowds_at_crossing(r: dict) -> list[str]:
     out, runs = [], r.get("series") or []
     for k, (t, why) in enumerate(zip(r["end_time"], r.get("stop_reason") or [], strict=False)):
         series = runs[k] if k < len(runs) else None
-        if why != "onset found" or not series or not series.get("crowd_size"):
+        if why != ONSET_FOUND or not series or not series.get("crowd_size"):
             continue
         cut = t - ONSET_SUSTAIN
         at = max((i for i, tt in enumerate(series["t"]) if tt <= cut + 1e-9), default=0)
@@ -222,7 +222,7 @@ def _ramp_cell(r: dict | None, fixed: dict) -> str:
     if r["seeds"] and all(n is None for n in r["onset_N_by_seed"]):
         text += f"; the ramp reached N = {_f(reach)} by t = {_f(max(r['end_time']), 4)}"
     stopped = [_f(t, 4) for t, why in zip(r["end_time"], r.get("stop_reason") or [],
-                                         strict=False) if why == "onset found"]
+                                         strict=False) if why == ONSET_FOUND]
     if stopped:
         text += f"; stopped at the onset's confirmation, t = {', '.join(stopped)}"
         crossed = _crowds_at_crossing(r)
